@@ -1,0 +1,371 @@
+//! The mission: goals, reactive rules, priorities (and their cycles),
+//! exclusions and raw LTL, lowered to [`model::Formula`]s.
+
+use std::collections::HashMap;
+
+use super::Checker;
+use super::names::{Kind, duplicate};
+use crate::diagnostic::{Code, Diagnostic};
+use crate::model::{self, Formula, TaskAtom, TaskClass};
+use crate::source::{FileId, Span};
+use crate::syntax::{self, BinaryOp, FormulaKind, Ident, Item, Statement, TaskRef, UnaryOp};
+
+/// Variables in scope: name, feature kind, where bound.
+pub(super) type Vars = Vec<(String, String, Span)>;
+
+impl Checker<'_> {
+    pub(super) fn mission(&mut self, items: &[(FileId, &Item)]) {
+        let missions: Vec<&syntax::Mission> = items
+            .iter()
+            .filter_map(|(_, item)| if let Item::Mission(m) = item { Some(m) } else { None })
+            .collect();
+        for extra in missions.iter().skip(1) {
+            let head = Ident { text: "mission".into(), span: extra.head };
+            self.push(duplicate(&head, missions[0].head, "a mission"));
+        }
+        let Some(mission) = missions.first() else {
+            return;
+        };
+        if mission.statements.is_empty() {
+            self.push(
+                Diagnostic::new(
+                    Code::EmptyMission,
+                    mission.head,
+                    "the mission says nothing",
+                    "empty mission",
+                )
+                .with_help("add a goal, for instance `always eventually explore`"),
+            );
+        }
+        let mut out = model::Mission {
+            description: mission.description.as_ref().map(|d| d.value.clone()),
+            goals: vec![],
+            rules: vec![],
+            priorities: vec![],
+            span: mission.span,
+        };
+        let mut priority_spans = Vec::new();
+        for statement in &mission.statements {
+            match statement {
+                Statement::Goal(formula) => {
+                    if let Some(f) = self.formula(formula, &Vec::new()) {
+                        out.goals.push(f);
+                    }
+                }
+                Statement::Rule(rule) => {
+                    let mut vars: Vars = Vec::new();
+                    for observation in &rule.observations {
+                        self.feature_kind(&observation.kind);
+                        if let Some((_, _, first)) = vars.iter().find(|(v, ..)| *v == observation.var.text) {
+                            self.push(duplicate(
+                                &observation.var,
+                                *first,
+                                &format!("variable `{}`", observation.var.text),
+                            ));
+                            continue;
+                        }
+                        vars.push((
+                            observation.var.text.clone(),
+                            observation.kind.text.clone(),
+                            observation.var.span,
+                        ));
+                    }
+                    let condition = self.conditions(&rule.condition, &vars);
+                    if let Some(body) = self.formula(&rule.body, &vars) {
+                        out.rules.push(model::Rule {
+                            observations: vars.iter().map(|(v, k, _)| (k.clone(), v.clone())).collect(),
+                            condition,
+                            body,
+                            span: rule.span,
+                        });
+                    }
+                }
+                Statement::Priority(priority) => {
+                    let high = self.task_class(&priority.high);
+                    let low = self.task_class(&priority.low);
+                    if let (Some(high), Some(low)) = (high, low) {
+                        out.priorities.push(model::Priority { high, low, span: priority.span });
+                        priority_spans.push(priority.span);
+                    }
+                }
+                Statement::NeverTogether(tasks, _) => {
+                    let atoms: Vec<Formula> = tasks
+                        .iter()
+                        .filter_map(|t| self.task_atom(t, &Vec::new()).map(Formula::Task))
+                        .collect();
+                    for (i, a) in atoms.iter().enumerate() {
+                        for b in &atoms[i + 1..] {
+                            let both = Formula::And(Box::new(a.clone()), Box::new(b.clone()));
+                            out.goals.push(Formula::Always(Box::new(Formula::Not(Box::new(both)))));
+                        }
+                    }
+                }
+                Statement::RawLtl(text) => {
+                    if let Some(f) = self.raw_ltl(text) {
+                        out.goals.push(f);
+                    }
+                }
+            }
+        }
+        self.priority_cycles(&out.priorities);
+        self.model.mission = Some(out);
+    }
+
+    /// Lowers a formula; `None` if any part of it is wrong.
+    pub(super) fn formula(&mut self, formula: &syntax::Formula, vars: &Vars) -> Option<Formula> {
+        let b = Box::new;
+        Some(match &formula.kind {
+            FormulaKind::Bool(value) => Formula::Bool(*value),
+            FormulaKind::Task(task) => Formula::Task(self.task_atom(task, vars)?),
+            FormulaKind::Unary(op, inner) => {
+                let inner = self.formula(inner, vars)?;
+                match op {
+                    UnaryOp::Always => Formula::Always(b(inner)),
+                    UnaryOp::Eventually => Formula::Eventually(b(inner)),
+                    UnaryOp::Next => Formula::Next(b(inner)),
+                    UnaryOp::Not => Formula::Not(b(inner)),
+                    UnaryOp::Never => Formula::Always(b(Formula::Not(b(inner)))),
+                }
+            }
+            FormulaKind::Binary(op, left, right) => {
+                let (left, right) = (self.formula(left, vars), self.formula(right, vars));
+                let (left, right) = (left?, right?);
+                match op {
+                    BinaryOp::And => Formula::And(b(left), b(right)),
+                    BinaryOp::Or => Formula::Or(b(left), b(right)),
+                    BinaryOp::Implies => Formula::Implies(b(left), b(right)),
+                    BinaryOp::Until => Formula::Until(b(left), b(right)),
+                    // `a before b`: b does not happen until a has.
+                    BinaryOp::Before => Formula::Until(b(Formula::Not(b(right))), b(left)),
+                }
+            }
+        })
+    }
+
+    /// A task reference whose arguments are variables in scope.
+    pub(super) fn task_atom(&mut self, task: &TaskRef, vars: &Vars) -> Option<TaskAtom> {
+        self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
+        let id = self.model.task(&task.name.text)?;
+        let params = self.model.tasks[id.0 as usize].params.clone();
+        if !self.argument_count(task, &params) {
+            return None;
+        }
+        let mut ok = true;
+        for (arg, (param, kind)) in task.args.iter().zip(&params) {
+            match vars.iter().find(|(v, ..)| *v == arg.text) {
+                None => {
+                    self.unbound(arg, vars);
+                    ok = false;
+                }
+                Some((_, var_kind, bound)) if var_kind != kind => {
+                    self.push(
+                        Diagnostic::new(
+                            Code::TypeMismatch,
+                            arg.span,
+                            format!(
+                                "`{}` is a {var_kind}, but parameter `{param}` of `{}` takes a {kind}",
+                                arg.text, task.name.text
+                            ),
+                            format!("a {var_kind}"),
+                        )
+                        .with_label(*bound, format!("`{}` is bound to a {var_kind} here", arg.text)),
+                    );
+                    ok = false;
+                }
+                Some(_) => {}
+            }
+        }
+        ok.then(|| TaskAtom { task: id, args: task.args.iter().map(|a| a.text.clone()).collect() })
+    }
+
+    pub(super) fn argument_count(&mut self, task: &TaskRef, params: &[(String, String)]) -> bool {
+        if task.args.len() == params.len() {
+            return true;
+        }
+        let signature = params.iter().map(|(p, k)| format!("{p}: {k}")).collect::<Vec<_>>().join(", ");
+        let declared = self.names.name_span(&task.name.text);
+        let mut diagnostic = Diagnostic::new(
+            Code::ArgumentCount,
+            task.span,
+            format!(
+                "task `{}` takes {} argument(s), but {} given",
+                task.name.text,
+                params.len(),
+                task.args.len()
+            ),
+            format!("{} argument(s)", task.args.len()),
+        )
+        .with_help(if params.is_empty() {
+            format!("write `{}` without arguments", task.name.text)
+        } else {
+            format!(
+                "write `{}({})`",
+                task.name.text,
+                params.iter().map(|(p, _)| p.as_str()).collect::<Vec<_>>().join(", ")
+            )
+        });
+        if let Some(span) = declared {
+            diagnostic =
+                diagnostic.with_label(span, format!("declared as `{}({signature})`", task.name.text));
+        }
+        self.push(diagnostic);
+        false
+    }
+
+    /// One side of a priority: its task reference binds its own variables.
+    fn task_class(&mut self, side: &syntax::PrioritySide) -> Option<TaskClass> {
+        let task = &side.task;
+        self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
+        let id = self.model.task(&task.name.text)?;
+        let params = self.model.tasks[id.0 as usize].params.clone();
+        if !self.argument_count(task, &params) {
+            return None;
+        }
+        let mut vars: Vars = Vec::new();
+        for (arg, (_, kind)) in task.args.iter().zip(&params) {
+            if let Some((_, _, first)) = vars.iter().find(|(v, ..)| *v == arg.text) {
+                self.push(duplicate(arg, *first, &format!("variable `{}`", arg.text)));
+                return None;
+            }
+            vars.push((arg.text.clone(), kind.clone(), arg.span));
+        }
+        let condition = self.conditions(&side.condition, &vars);
+        Some(TaskClass { task: id, args: task.args.iter().map(|a| a.text.clone()).collect(), condition })
+    }
+
+    /// Reports each cycle of the "served before" relation between task
+    /// classes once, at the priority that closes it.
+    fn priority_cycles(&mut self, priorities: &[model::Priority]) {
+        // Classes are equal when their task and their condition (with the
+        // variables renamed to positions) are.
+        let key = |class: &TaskClass| {
+            let mut parts: Vec<String> = class
+                .condition
+                .iter()
+                .map(|c| {
+                    let position = class.args.iter().position(|a| *a == c.var).unwrap_or(usize::MAX);
+                    format!("{position}.{}{:?}{:?}", c.attribute, c.op, c.value)
+                })
+                .collect();
+            parts.sort();
+            (class.task, parts.join("&"))
+        };
+        let mut ids: HashMap<(model::TaskId, String), usize> = HashMap::new();
+        let mut edges: Vec<(usize, usize, usize)> = Vec::new(); // from, to, priority index
+        for (index, priority) in priorities.iter().enumerate() {
+            let next = ids.len();
+            let high = *ids.entry(key(&priority.high)).or_insert(next);
+            let next = ids.len();
+            let low = *ids.entry(key(&priority.low)).or_insert(next);
+            edges.push((high, low, index));
+        }
+        // Adding edges one by one: an edge closes a cycle if its target
+        // already reaches its source.
+        let mut adjacency: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ids.len()];
+        for &(from, to, index) in &edges {
+            if let Some(path) = find_path(&adjacency, to, from) {
+                let tasks = &self.model.tasks;
+                let name = |p: &model::Priority| tasks[p.high.task.0 as usize].name.clone();
+                let mut diagnostic = Diagnostic::new(
+                    Code::PriorityCycle,
+                    priorities[index].span,
+                    format!("priorities form a cycle through `{}`", name(&priorities[index])),
+                    "this priority closes the cycle",
+                )
+                .with_help("remove or reverse one of these priorities");
+                for other in path {
+                    diagnostic = diagnostic.with_label(priorities[other].span, "part of the cycle");
+                }
+                self.push(diagnostic);
+                continue;
+            }
+            adjacency[from].push((to, index));
+        }
+    }
+
+    fn raw_ltl(&mut self, text: &syntax::Str) -> Option<Formula> {
+        // The formula's offsets map into the file only when the string has
+        // no escapes (then its text is the source between the quotes).
+        let source = self.ws.sources.text(text.span);
+        let exact = source.len() == text.value.len() + 2;
+        let at = |offset: usize, len: usize| {
+            if exact {
+                Span::new(text.span.file, text.span.start + 1 + offset, text.span.start + 1 + offset + len)
+            } else {
+                text.span
+            }
+        };
+        let mut problems: Vec<Diagnostic> = Vec::new();
+        let names = &self.names;
+        let model = &self.model;
+        let result = crate::ltl::parse(&text.value, &mut |name, offset| {
+            let ident = Ident { text: name.to_string(), span: at(offset, name.len()) };
+            match names.find(&ident, Kind::Task) {
+                Err(d) => problems.push(d),
+                Ok(_) => {
+                    if let Some(id) = model.task(name) {
+                        if model.tasks[id.0 as usize].params.is_empty() {
+                            return Formula::Task(TaskAtom { task: id, args: vec![] });
+                        }
+                        problems.push(
+                            Diagnostic::new(
+                                Code::ArgumentCount,
+                                ident.span,
+                                format!("task `{name}` takes arguments; raw LTL can only name tasks without parameters"),
+                                "has parameters",
+                            )
+                            .with_help("use an `on ... =>` rule for tasks of observed features"),
+                        );
+                    }
+                }
+            }
+            Formula::Bool(true)
+        });
+        let failed = !problems.is_empty();
+        self.diagnostics.append(&mut problems);
+        match result {
+            Ok(formula) if !failed => Some(formula),
+            Ok(_) => None,
+            Err(error) => {
+                self.push(
+                    Diagnostic::new(
+                        Code::LtlSyntax,
+                        at(error.offset, 1),
+                        format!("invalid LTL: {}", error.message),
+                        "here",
+                    )
+                    .with_help("LTL uses G F X U R W M, ! & | -> <->, true, false and task names"),
+                );
+                None
+            }
+        }
+    }
+}
+
+/// A path of edge labels from `from` to `to`, if there is one.
+fn find_path(adjacency: &[Vec<(usize, usize)>], from: usize, to: usize) -> Option<Vec<usize>> {
+    let mut previous: Vec<Option<(usize, usize)>> = vec![None; adjacency.len()];
+    let mut seen = vec![false; adjacency.len()];
+    let mut stack = vec![from];
+    seen[from] = true;
+    while let Some(node) = stack.pop() {
+        if node == to {
+            let mut path = Vec::new();
+            let mut at = to;
+            while let Some((prev, label)) = previous[at] {
+                path.push(label);
+                at = prev;
+            }
+            path.reverse();
+            return Some(path);
+        }
+        for &(next, label) in &adjacency[node] {
+            if !seen[next] {
+                seen[next] = true;
+                previous[next] = Some((node, label));
+                stack.push(next);
+            }
+        }
+    }
+    None
+}

@@ -1,0 +1,924 @@
+//! Parsing one file: pest pairs lowered into the spanned [`crate::syntax`] tree.
+//!
+//! Parsing never fails: it returns the items it could read and a diagnostic
+//! for each one it could not. Items are parsed one at a time; after a broken
+//! item, parsing resumes at the next line that starts with an item keyword,
+//! so one mistake does not hide the others. Syntax errors speak of words a
+//! user knows ("expected a name"), never of grammar rules.
+
+use dexter_grammar::pest::Parser;
+use dexter_grammar::pest::error::{ErrorVariant, InputLocation};
+use dexter_grammar::pest::iterators::Pair;
+use dexter_grammar::{DexterParser, Rule};
+
+use crate::diagnostic::{Code, Diagnostic};
+use crate::source::{FileId, Span};
+use crate::syntax::*;
+
+/// Deepest nesting of parentheses and braces accepted; it bounds the
+/// recursion of every later stage too.
+pub const MAX_NESTING: usize = 64;
+
+/// Most pest calls one item may take, against pathological backtracking.
+const CALL_LIMIT: usize = 50_000_000;
+
+const ITEM_KEYWORDS: &[&str] =
+    &["import", "world", "feature", "skill", "robot", "task", "mission", "strategy", "policy"];
+
+#[derive(Debug, Default)]
+pub struct Parsed {
+    pub items: Vec<Item>,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+pub fn parse_file(file: FileId, text: &str) -> Parsed {
+    static LIMITS: std::sync::Once = std::sync::Once::new();
+    LIMITS.call_once(|| {
+        dexter_grammar::pest::set_call_limit(std::num::NonZeroUsize::new(CALL_LIMIT));
+        dexter_grammar::pest::set_error_detail(true);
+    });
+
+    let mut parsed = Parsed::default();
+    if let Some(offset) = too_deep(text) {
+        parsed.diagnostics.push(
+            Diagnostic::new(
+                Code::TooDeep,
+                Span::new(file, offset, offset + 1),
+                format!("nesting deeper than {MAX_NESTING} levels"),
+                "this bracket is one level too deep",
+            )
+            .with_help("split the formula into several statements"),
+        );
+        return parsed;
+    }
+
+    let mut pos = 0;
+    loop {
+        pos = match skip_trivia(text, pos) {
+            Ok(pos) => pos,
+            Err(start) => {
+                parsed.diagnostics.push(
+                    Diagnostic::new(
+                        Code::Syntax,
+                        Span::new(file, start, start + 2),
+                        "unterminated block comment",
+                        "this comment is never closed",
+                    )
+                    .with_help("close it with `*/`"),
+                );
+                break;
+            }
+        };
+        if pos >= text.len() {
+            break;
+        }
+        match DexterParser::parse(Rule::item, &text[pos..]) {
+            Ok(mut pairs) => {
+                let Some(pair) = pairs.next() else { break };
+                let end = pos + pair.as_span().end();
+                let mut lower = Lower { file, offset: pos, diagnostics: &mut parsed.diagnostics };
+                if let Some(item) = lower.item(pair) {
+                    parsed.items.push(item);
+                }
+                // A zero-length item cannot happen (every item starts with a
+                // keyword), but never loop forever on one.
+                pos = end.max(pos + 1);
+            }
+            Err(error) => {
+                let (diagnostic, error_at) = syntax_error(file, text, pos, &error);
+                parsed.diagnostics.push(diagnostic);
+                pos = resume_point(text, pos, error_at.max(pos));
+            }
+        }
+    }
+    if parsed.items.is_empty() && parsed.diagnostics.is_empty() {
+        parsed.diagnostics.push(
+            Diagnostic::new(
+                Code::EmptyFile,
+                Span::new(file, 0, 0),
+                "the file declares nothing",
+                "empty file",
+            )
+            .with_help("declare a world, feature, skill, robot, task, mission, strategy or policy"),
+        );
+    }
+    parsed
+}
+
+/// Skips white space and comments from `pos`; `Err` holds the start of a
+/// block comment that never ends.
+fn skip_trivia(text: &str, mut pos: usize) -> Result<usize, usize> {
+    let bytes = text.as_bytes();
+    loop {
+        while pos < bytes.len() && matches!(bytes[pos], b' ' | b'\t' | b'\r' | b'\n') {
+            pos += 1;
+        }
+        if text[pos..].starts_with('\u{FEFF}') {
+            pos += '\u{FEFF}'.len_utf8();
+        } else if text[pos..].starts_with("//") {
+            pos = text[pos..].find('\n').map_or(text.len(), |i| pos + i);
+        } else if text[pos..].starts_with("/*") {
+            match text[pos + 2..].find("*/") {
+                Some(i) => pos += i + 4,
+                None => return Err(pos),
+            }
+        } else {
+            return Ok(pos);
+        }
+    }
+}
+
+/// The offset of the first bracket nested deeper than [`MAX_NESTING`],
+/// outside strings and comments.
+fn too_deep(text: &str) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let (mut depth, mut i) = (0usize, 0usize);
+    while i < bytes.len() {
+        match bytes[i] {
+            b'"' => {
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'*') => {
+                i = text[i + 2..].find("*/").map_or(bytes.len(), |j| i + j + 3);
+            }
+            b'(' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some(i);
+                }
+            }
+            b')' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// Where to go on after a syntax error at `error_at` in the item that starts
+/// at `item_start`: the first line from the error's own line on, past the
+/// item's start, that starts with an item keyword in its first column.
+fn resume_point(text: &str, item_start: usize, error_at: usize) -> usize {
+    let error_at = error_at.min(text.len());
+    let mut line_start = text[..error_at].rfind('\n').map_or(0, |i| i + 1);
+    if line_start <= item_start {
+        line_start = text[error_at..].find('\n').map_or(text.len(), |i| error_at + i + 1);
+    }
+    while line_start < text.len() {
+        let line = &text[line_start..];
+        let starts_item = ITEM_KEYWORDS.iter().any(|kw| {
+            line.starts_with(kw)
+                && !line[kw.len()..].starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+        });
+        if starts_item {
+            return line_start;
+        }
+        line_start = line.find('\n').map_or(text.len(), |i| line_start + i + 1);
+    }
+    text.len()
+}
+
+/// Turns a pest error into a diagnostic in the user's words; also returns
+/// the absolute offset of the error.
+fn syntax_error(
+    file: FileId,
+    text: &str,
+    item_start: usize,
+    error: &dexter_grammar::pest::error::Error<Rule>,
+) -> (Diagnostic, usize) {
+    let mut at = item_start
+        + match error.location {
+            InputLocation::Pos(p) => p,
+            InputLocation::Span((s, _)) => s,
+        };
+    let mut expected = match &error.variant {
+        ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
+        ErrorVariant::CustomError { message } => {
+            let message = if message.contains("limit") {
+                "this item is too complex to parse".to_string()
+            } else {
+                message.clone()
+            };
+            let span = Span::new(file, at, (at + 1).min(text.len()));
+            return (Diagnostic::new(Code::Syntax, span, message, "here"), at);
+        }
+    };
+    if let Some(attempts) = error.parse_attempts() {
+        // Literal tokens (`}`, `=>`) are tracked apart from rules and may
+        // have got further than any rule; then they tell the story. Only
+        // punctuation counts: words come from keyword rules already, and
+        // white space, comments and character ranges help nobody.
+        let tokens: Vec<String> = attempts
+            .expected_tokens()
+            .iter()
+            .map(|token| token.to_string())
+            .filter(|token| {
+                token.chars().next().is_some_and(|c| c.is_ascii_punctuation() && c != '_')
+                    && !matches!(token.as_str(), "//" | "/*")
+            })
+            .map(|token| format!("`{token}`"))
+            .collect();
+        let token_at = item_start + attempts.max_position;
+        if token_at > at && !tokens.is_empty() {
+            at = token_at;
+            expected.clear();
+            for stack in &attempts.call_stacks {
+                if let Some(rule) = stack.parent.filter(|r| is_leaf_rule(*r)) {
+                    push_unique(&mut expected, rule_words(rule));
+                }
+            }
+        }
+        if token_at == at {
+            for token in tokens {
+                push_unique(&mut expected, token);
+            }
+        }
+    }
+    let found = found_at(text, at);
+    let span = Span::new(file, at, at + found.len().max(if at < text.len() { 1 } else { 0 }));
+    let found_words = if found.is_empty() { "the end of the file".to_string() } else { format!("`{found}`") };
+    let message = if expected.is_empty() {
+        format!("unexpected {found_words}")
+    } else {
+        format!("expected {}, found {found_words}", join_or(&expected))
+    };
+    let label = match expected.as_slice() {
+        [only] => format!("expected {only}"),
+        _ => format!("unexpected {found_words}"),
+    };
+    let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
+    if let Some(help) = syntax_help(&expected, &found) {
+        diagnostic = diagnostic.with_help(help);
+    }
+    (diagnostic, at)
+}
+
+/// The token at `at`, as the user sees it: a word, a number, or one symbol.
+fn found_at(text: &str, at: usize) -> &str {
+    let rest = &text[at.min(text.len())..];
+    let Some(first) = rest.chars().next() else {
+        return "";
+    };
+    let len = if first.is_alphanumeric() || first == '_' {
+        rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.')).unwrap_or(rest.len())
+    } else {
+        ["=>", "==", "!=", "<=", ">=", "->", "//", "/*"]
+            .iter()
+            .find(|sym| rest.starts_with(*sym))
+            .map_or(first.len_utf8(), |sym| sym.len())
+    };
+    let token = &rest[..len.min(40)];
+    // Never cut inside a character.
+    let mut end = token.len();
+    while !rest.is_char_boundary(end) {
+        end -= 1;
+    }
+    &rest[..end]
+}
+
+fn expected_words(rules: &[Rule]) -> Vec<String> {
+    let item_starts = [Rule::kw_import, Rule::kw_world, Rule::kw_feature, Rule::kw_skill];
+    if item_starts.iter().all(|rule| rules.contains(rule)) {
+        return vec!["an item (`import`, `world`, `feature`, `skill`, `robot`, `task`, `mission`, `strategy` or `policy`)".into()];
+    }
+    let mut words: Vec<String> = Vec::new();
+    for &rule in rules {
+        let word = rule_words(rule);
+        if !words.contains(&word) {
+            words.push(word);
+        }
+    }
+    words
+}
+
+fn push_unique(words: &mut Vec<String>, word: String) {
+    if !words.contains(&word) {
+        words.push(word);
+    }
+}
+
+/// Rules that stand for one token, whose name is worth showing even when a
+/// literal got further.
+fn is_leaf_rule(rule: Rule) -> bool {
+    rule.is_keyword()
+        || matches!(
+            rule,
+            Rule::name | Rule::string | Rule::number | Rule::quantity | Rule::position | Rule::unit_word
+        )
+}
+
+fn rule_words(rule: Rule) -> String {
+    if let Some(text) = rule.keyword_text() {
+        return format!("`{text}`");
+    }
+    let words = match rule {
+        Rule::name | Rule::event_word => "a name",
+        Rule::string | Rule::string_content => "a string",
+        Rule::number | Rule::quantity => "a number",
+        Rule::unit_word => "a unit",
+        Rule::position => "a position like `(3, 4)`",
+        Rule::by => "`x`",
+        Rule::item
+        | Rule::import_item
+        | Rule::world_item
+        | Rule::feature_item
+        | Rule::skill_item
+        | Rule::robot_item
+        | Rule::task_item
+        | Rule::mission_item
+        | Rule::strategy_item
+        | Rule::policy_item => "an item",
+        Rule::world_area => "`area`",
+        Rule::world_map => "`map`",
+        Rule::known_feature => "a known feature like `depot at (3, 4)`",
+        Rule::attribute_values | Rule::attribute_types => "`{`",
+        Rule::attribute_value => "an attribute value like `size: large`",
+        Rule::attribute_type => "an attribute like `size: small | large`",
+        Rule::enum_type | Rule::named_type => "a type",
+        Rule::skill_takes | Rule::skill_at | Rule::skill_to => "a skill entry (`takes`, `at`, `to`)",
+        Rule::robot_count | Rule::robot_motion | Rule::robot_skills | Rule::robot_starts => {
+            "a robot entry (`count`, `flies`, `drives`, `can`, `starts`)"
+        }
+        Rule::motion_kind => "`flies` or `drives`",
+        Rule::task_params => "`(`",
+        Rule::task_param => "a parameter like `f: fire`",
+        Rule::goal
+        | Rule::formula
+        | Rule::disjunction
+        | Rule::conjunction
+        | Rule::binary
+        | Rule::unary
+        | Rule::task_ref => "a formula",
+        Rule::reactive_rule => "`on`",
+        Rule::observation => "an observation like `fire f`",
+        Rule::priority | Rule::priority_side => "a priority",
+        Rule::never_together => "`never together`",
+        Rule::raw_ltl => "`ltl`",
+        Rule::condition => "`where`",
+        Rule::comparison => "a comparison like `f.size == large`",
+        Rule::comparison_op => "a comparison operator (`==`, `!=`, `<`, `<=`, `>`, `>=`)",
+        Rule::value | Rule::boolean => "a value",
+        Rule::implies_op => "`implies`",
+        Rule::or_op => "`or`",
+        Rule::and_op => "`and`",
+        Rule::binary_op => "`until` or `before`",
+        Rule::unary_op | Rule::never_op => "a temporal word (`always`, `eventually`, `next`, `never`, `not`)",
+        Rule::task_args => "`(`",
+        Rule::strategy_needs => "`when`",
+        Rule::subtask => "a subtask like `fill: drone does refill at f`",
+        Rule::subtask_robot | Rule::same_robot => "a robot type or `same robot as`",
+        Rule::subtask_target | Rule::nearest => "`at`",
+        Rule::subtask_after => "`after`",
+        Rule::policy_on | Rule::policy_verify | Rule::policy_budget => {
+            "a policy entry (`on`, `verify`, `llm budget`)"
+        }
+        Rule::event_kind | Rule::event_words | Rule::event_delay => "an event kind",
+        Rule::module => "a module name",
+        _ => "something else",
+    };
+    words.to_string()
+}
+
+fn syntax_help(expected: &[String], found: &str) -> Option<String> {
+    if expected.iter().any(|e| e == "a name") && dexter_grammar::RESERVED.contains(&found) {
+        return Some(format!("`{found}` is a reserved word and cannot be a name"));
+    }
+    if found == "=" && expected.iter().any(|e| e.contains("==")) {
+        return Some("compare with `==`".into());
+    }
+    None
+}
+
+fn join_or(words: &[String]) -> String {
+    match words {
+        [] => String::new(),
+        [one] => one.clone(),
+        [rest @ .., last] => format!("{} or {last}", rest.join(", ")),
+    }
+}
+
+/// Lowering of the pairs of one successfully parsed item. The grammar
+/// guarantees each pair's shape, so a missing child is a bug in this file.
+struct Lower<'d> {
+    file: FileId,
+    offset: usize,
+    diagnostics: &'d mut Vec<Diagnostic>,
+}
+
+type P<'i> = Pair<'i, Rule>;
+
+fn children(pair: P<'_>) -> impl Iterator<Item = P<'_>> {
+    pair.into_inner().filter(|p| !p.as_rule().is_keyword())
+}
+
+fn first(pair: P<'_>) -> P<'_> {
+    children(pair).next().expect("grammar guarantees a child")
+}
+
+impl Lower<'_> {
+    fn span(&self, pair: &P<'_>) -> Span {
+        let s = pair.as_span();
+        Span::new(self.file, self.offset + s.start(), self.offset + s.end())
+    }
+
+    fn ident(&self, pair: P<'_>) -> Ident {
+        Ident { text: pair.as_str().to_string(), span: self.span(&pair) }
+    }
+
+    fn item(&mut self, pair: P<'_>) -> Option<Item> {
+        let inner = first(pair);
+        let span = self.span(&inner);
+        Some(match inner.as_rule() {
+            Rule::import_item => Item::Import(Import { path: self.string(first(inner)), span }),
+            Rule::world_item => Item::World(self.world(inner, span)),
+            Rule::feature_item => Item::Feature(self.feature(inner, span)),
+            Rule::skill_item => Item::Skill(self.skill(inner, span)),
+            Rule::robot_item => Item::Robot(self.robot(inner, span)),
+            Rule::task_item => Item::Task(self.task(inner, span)),
+            Rule::mission_item => Item::Mission(self.mission(inner, span)),
+            Rule::strategy_item => Item::Strategy(self.strategy(inner, span)),
+            Rule::policy_item => Item::Policy(self.policy(inner, span)),
+            _ => return None,
+        })
+    }
+
+    fn string(&mut self, pair: P<'_>) -> Str {
+        let span = self.span(&pair);
+        let content = first(pair);
+        let raw = content.as_str();
+        let base = self.offset + content.as_span().start();
+        let mut value = String::with_capacity(raw.len());
+        let mut chars = raw.char_indices();
+        while let Some((i, c)) = chars.next() {
+            if c != '\\' {
+                value.push(c);
+                continue;
+            }
+            let rest = &raw[i + 1..];
+            let (resolved, len) = match rest.chars().next() {
+                Some('"') => (Some('"'), 1),
+                Some('\\') => (Some('\\'), 1),
+                Some('n') => (Some('\n'), 1),
+                Some('t') => (Some('\t'), 1),
+                Some('r') => (Some('\r'), 1),
+                Some('0') => (Some('\0'), 1),
+                Some('u') if rest.starts_with("u{") => {
+                    let close = rest.find('}').unwrap_or(rest.len());
+                    let code = u32::from_str_radix(&rest[2..close.max(2)], 16).ok();
+                    (code.and_then(char::from_u32), (close + 1).min(rest.len()))
+                }
+                Some(other) => (None, other.len_utf8()),
+                None => (None, 0),
+            };
+            match resolved {
+                Some(c) => value.push(c),
+                None => self.diagnostics.push(
+                    Diagnostic::new(
+                        Code::BadEscape,
+                        Span::new(self.file, base + i, base + i + 1 + len),
+                        "invalid escape in a string",
+                        "unknown escape",
+                    )
+                    .with_help("use \\\" \\\\ \\n \\t \\r \\0 or \\u{XXXX}; write \\\\ for a backslash"),
+                ),
+            }
+            for _ in 0..rest[..len].chars().count() {
+                chars.next();
+            }
+        }
+        Str { value, span }
+    }
+
+    fn number(&mut self, pair: P<'_>) -> f64 {
+        let value: f64 = pair.as_str().parse().unwrap_or(f64::INFINITY);
+        if !value.is_finite() {
+            let span = self.span(&pair);
+            self.diagnostics.push(Diagnostic::new(
+                Code::Syntax,
+                span,
+                "number too large",
+                "this number does not fit",
+            ));
+            return 0.0;
+        }
+        value
+    }
+
+    fn quantity(&mut self, pair: P<'_>) -> Quantity {
+        let span = self.span(&pair);
+        if pair.as_rule() == Rule::number {
+            return Quantity { value: self.number(pair), unit: None, span };
+        }
+        let mut inner = children(pair);
+        let value = self.number(inner.next().expect("quantity has a number"));
+        let unit = inner.next().map(|u| self.ident(u));
+        Quantity { value, unit, span }
+    }
+
+    fn position(&mut self, pair: P<'_>) -> Position {
+        let span = self.span(&pair);
+        let mut inner = children(pair);
+        let x = self.quantity(inner.next().expect("x"));
+        let y = self.quantity(inner.next().expect("y"));
+        Position { x, y, span }
+    }
+
+    fn value(&mut self, pair: P<'_>) -> Value {
+        let inner = first(pair);
+        match inner.as_rule() {
+            Rule::boolean => {
+                let span = self.span(&inner);
+                Value::Bool(inner.as_str() == "true", span)
+            }
+            Rule::quantity => Value::Quantity(self.quantity(inner)),
+            _ => Value::Name(self.ident(inner)),
+        }
+    }
+
+    fn world(&mut self, pair: P<'_>, span: Span) -> World {
+        let mut inner = children(pair);
+        let name = self.ident(inner.next().expect("world name"));
+        let mut world = World { name, areas: vec![], maps: vec![], known: vec![], span };
+        for entry in inner {
+            let entry_span = self.span(&entry);
+            match entry.as_rule() {
+                Rule::world_area => {
+                    let mut parts = children(entry).filter(|p| p.as_rule() == Rule::quantity);
+                    let width = self.quantity(parts.next().expect("width"));
+                    let height = self.quantity(parts.next().expect("height"));
+                    world.areas.push((width, height, entry_span));
+                }
+                Rule::world_map => {
+                    let path = self.string(first(entry));
+                    world.maps.push(path);
+                }
+                Rule::known_feature => {
+                    let mut parts = children(entry);
+                    let kind = self.ident(parts.next().expect("kind"));
+                    let position = self.position(parts.next().expect("position"));
+                    let attributes = match parts.next() {
+                        Some(values) => children(values)
+                            .map(|value| {
+                                let mut kv = children(value);
+                                let key = self.ident(kv.next().expect("key"));
+                                let value = self.value(kv.next().expect("value"));
+                                (key, value)
+                            })
+                            .collect(),
+                        None => vec![],
+                    };
+                    world.known.push(KnownFeature { kind, position, attributes, span: entry_span });
+                }
+                _ => {}
+            }
+        }
+        world
+    }
+
+    fn feature(&mut self, pair: P<'_>, span: Span) -> Feature {
+        let mut feature = Feature {
+            name: Ident { text: String::new(), span },
+            description: None,
+            attributes: vec![],
+            span,
+        };
+        for part in children(pair) {
+            match part.as_rule() {
+                Rule::name => feature.name = self.ident(part),
+                Rule::string => feature.description = Some(self.string(part)),
+                Rule::attribute_types => {
+                    for attribute in children(part) {
+                        let attribute_span = self.span(&attribute);
+                        let mut kv = children(attribute);
+                        let name = self.ident(kv.next().expect("name"));
+                        let ty = kv.next().expect("type");
+                        let ty = match ty.as_rule() {
+                            Rule::enum_type => TypeExpr::Enum(children(ty).map(|v| self.ident(v)).collect()),
+                            _ => TypeExpr::Named(self.ident(first(ty))),
+                        };
+                        feature.attributes.push(AttributeType { name, ty, span: attribute_span });
+                    }
+                }
+                _ => {}
+            }
+        }
+        feature
+    }
+
+    fn skill(&mut self, pair: P<'_>, span: Span) -> Skill {
+        let mut skill = Skill {
+            name: Ident { text: String::new(), span },
+            description: None,
+            takes: vec![],
+            at: vec![],
+            to: vec![],
+            span,
+        };
+        for part in children(pair) {
+            match part.as_rule() {
+                Rule::name => skill.name = self.ident(part),
+                Rule::string => skill.description = Some(self.string(part)),
+                Rule::skill_takes => skill.takes.push(self.quantity(first(part))),
+                Rule::skill_at => skill.at.push(self.ident(first(part))),
+                Rule::skill_to => skill.to.push(self.ident(first(part))),
+                _ => {}
+            }
+        }
+        skill
+    }
+
+    fn robot(&mut self, pair: P<'_>, span: Span) -> Robot {
+        let mut robot = Robot {
+            name: Ident { text: String::new(), span },
+            description: None,
+            counts: vec![],
+            motions: vec![],
+            skills: vec![],
+            starts: vec![],
+            span,
+        };
+        for part in children(pair) {
+            let part_span = self.span(&part);
+            match part.as_rule() {
+                Rule::name => robot.name = self.ident(part),
+                Rule::string => robot.description = Some(self.string(part)),
+                Rule::robot_count => robot.counts.push(self.quantity(first(part))),
+                Rule::robot_motion => {
+                    let mut inner = children(part);
+                    let kind = match inner.next().expect("motion").as_str() {
+                        "flies" => MotionKind::Flies,
+                        _ => MotionKind::Drives,
+                    };
+                    let speed = self.quantity(inner.next().expect("speed"));
+                    robot.motions.push((kind, speed, part_span));
+                }
+                Rule::robot_skills => robot.skills.extend(children(part).map(|s| self.ident(s))),
+                Rule::robot_starts => {
+                    let positions = children(part).map(|p| self.position(p)).collect();
+                    robot.starts.push((positions, part_span));
+                }
+                _ => {}
+            }
+        }
+        robot
+    }
+
+    fn task(&mut self, pair: P<'_>, span: Span) -> Task {
+        let mut task =
+            Task { name: Ident { text: String::new(), span }, params: vec![], description: None, span };
+        for part in children(pair) {
+            match part.as_rule() {
+                Rule::name => task.name = self.ident(part),
+                Rule::string => task.description = Some(self.string(part)),
+                Rule::task_params => {
+                    for param in children(part) {
+                        let mut kv = children(param);
+                        let name = self.ident(kv.next().expect("name"));
+                        let kind = self.ident(kv.next().expect("kind"));
+                        task.params.push(Param { name, kind });
+                    }
+                }
+                _ => {}
+            }
+        }
+        task
+    }
+
+    fn mission(&mut self, pair: P<'_>, span: Span) -> Mission {
+        let mut head = Span::new(self.file, span.start, span.start + "mission".len());
+        let mut mission = Mission { description: None, statements: vec![], head, span };
+        for part in children(pair) {
+            let part_span = self.span(&part);
+            let statement = match part.as_rule() {
+                Rule::string => {
+                    let description = self.string(part);
+                    head = head.to(description.span);
+                    mission.description = Some(description);
+                    continue;
+                }
+                Rule::goal => Statement::Goal(self.formula(first(part))),
+                Rule::reactive_rule => {
+                    let mut observations = vec![];
+                    let mut condition = vec![];
+                    let mut body = None;
+                    for piece in children(part) {
+                        match piece.as_rule() {
+                            Rule::observation => {
+                                let mut kv = children(piece);
+                                let kind = self.ident(kv.next().expect("kind"));
+                                let var = self.ident(kv.next().expect("var"));
+                                observations.push(Observation { kind, var });
+                            }
+                            Rule::condition => condition = self.condition(piece),
+                            Rule::formula => body = Some(self.formula(piece)),
+                            _ => {}
+                        }
+                    }
+                    let body = body.expect("rule has a body");
+                    Statement::Rule(ReactiveRule { observations, condition, body, span: part_span })
+                }
+                Rule::priority => {
+                    let mut sides = children(part).map(|side| {
+                        let side_span = self.span(&side);
+                        let mut inner = children(side);
+                        let task = self.task_ref(inner.next().expect("task"));
+                        let condition = inner.next().map(|c| self.condition(c)).unwrap_or_default();
+                        PrioritySide { task, condition, span: side_span }
+                    });
+                    let high = sides.next().expect("high");
+                    let low = sides.next().expect("low");
+                    Statement::Priority(Priority { high, low, span: part_span })
+                }
+                Rule::never_together => {
+                    Statement::NeverTogether(children(part).map(|t| self.task_ref(t)).collect(), part_span)
+                }
+                Rule::raw_ltl => Statement::RawLtl(self.string(first(part))),
+                _ => continue,
+            };
+            mission.statements.push(statement);
+        }
+        mission.head = head;
+        mission
+    }
+
+    fn condition(&mut self, pair: P<'_>) -> Vec<Comparison> {
+        children(pair)
+            .map(|comparison| {
+                let span = self.span(&comparison);
+                let mut inner = children(comparison);
+                let var = self.ident(inner.next().expect("var"));
+                let attribute = self.ident(inner.next().expect("attribute"));
+                let op = match inner.next().expect("op").as_str() {
+                    "==" => CompareOp::Eq,
+                    "!=" => CompareOp::Ne,
+                    "<=" => CompareOp::Le,
+                    ">=" => CompareOp::Ge,
+                    "<" => CompareOp::Lt,
+                    _ => CompareOp::Gt,
+                };
+                let value = self.value(inner.next().expect("value"));
+                Comparison { var, attribute, op, value, span }
+            })
+            .collect()
+    }
+
+    fn task_ref(&mut self, pair: P<'_>) -> TaskRef {
+        let span = self.span(&pair);
+        let mut inner = children(pair);
+        let name = self.ident(inner.next().expect("name"));
+        let args = inner.next().map(|args| children(args).map(|a| self.ident(a)).collect());
+        TaskRef { name, args: args.unwrap_or_default(), span }
+    }
+
+    /// Lowers the precedence chain of formula rules. Each level is
+    /// iterative; recursion depth is bounded by [`MAX_NESTING`].
+    fn formula(&mut self, pair: P<'_>) -> Formula {
+        let span = self.span(&pair);
+        match pair.as_rule() {
+            Rule::formula => {
+                let mut inner = children(pair);
+                let left = self.formula(inner.next().expect("left"));
+                match (inner.next(), inner.next()) {
+                    (Some(_op), Some(right)) => {
+                        let right = self.formula(right);
+                        binary(BinaryOp::Implies, left, right, span)
+                    }
+                    _ => left,
+                }
+            }
+            Rule::disjunction | Rule::conjunction => {
+                let op = if pair.as_rule() == Rule::disjunction { BinaryOp::Or } else { BinaryOp::And };
+                let mut operands =
+                    children(pair).filter(|p| !matches!(p.as_rule(), Rule::or_op | Rule::and_op));
+                let mut acc = self.formula(operands.next().expect("operand"));
+                for next in operands {
+                    let right = self.formula(next);
+                    let span = acc.span.to(right.span);
+                    acc = binary(op, acc, right, span);
+                }
+                acc
+            }
+            Rule::binary => {
+                let mut inner = children(pair);
+                let left = self.formula(inner.next().expect("left"));
+                match (inner.next(), inner.next()) {
+                    (Some(op), Some(right)) => {
+                        let op = if op.as_str() == "until" { BinaryOp::Until } else { BinaryOp::Before };
+                        let right = self.formula(right);
+                        binary(op, left, right, span)
+                    }
+                    _ => left,
+                }
+            }
+            Rule::unary => {
+                let parts: Vec<_> = children(pair).collect();
+                let (ops, operand) = parts.split_at(parts.len() - 1);
+                let mut acc = self.formula(operand[0].clone());
+                for op in ops.iter().rev() {
+                    let op_kind = match op.as_str().split_whitespace().next() {
+                        Some("always") => UnaryOp::Always,
+                        Some("eventually") => UnaryOp::Eventually,
+                        Some("next") => UnaryOp::Next,
+                        Some("never") => UnaryOp::Never,
+                        _ => UnaryOp::Not,
+                    };
+                    let op_span = self.span(op);
+                    let span = op_span.to(acc.span);
+                    acc = Formula { kind: FormulaKind::Unary(op_kind, Box::new(acc)), span };
+                }
+                acc
+            }
+            Rule::boolean => Formula { kind: FormulaKind::Bool(pair.as_str() == "true"), span },
+            Rule::task_ref => Formula { kind: FormulaKind::Task(self.task_ref(pair)), span },
+            _ => Formula { kind: FormulaKind::Bool(true), span },
+        }
+    }
+
+    fn strategy(&mut self, pair: P<'_>, span: Span) -> Strategy {
+        let mut inner = children(pair);
+        let task = self.task_ref(inner.next().expect("task"));
+        let mut strategy = Strategy { task, needs: vec![], description: None, subtasks: vec![], span };
+        for part in inner {
+            match part.as_rule() {
+                Rule::strategy_needs => strategy.needs = children(part).map(|n| self.ident(n)).collect(),
+                Rule::string => strategy.description = Some(self.string(part)),
+                Rule::subtask => {
+                    let subtask = self.subtask(part);
+                    strategy.subtasks.push(subtask);
+                }
+                _ => {}
+            }
+        }
+        strategy
+    }
+
+    fn subtask(&mut self, pair: P<'_>) -> Subtask {
+        let span = self.span(&pair);
+        let mut inner = children(pair);
+        let label = self.ident(inner.next().expect("label"));
+        let robot = first(inner.next().expect("robot"));
+        let robot = match robot.as_rule() {
+            Rule::same_robot => SubtaskRobot::SameAs(self.ident(first(robot))),
+            _ => SubtaskRobot::Type(self.ident(robot)),
+        };
+        let skill = self.ident(inner.next().expect("skill"));
+        let mut subtask = Subtask { label, robot, skill, target: None, after: vec![], span };
+        for part in inner {
+            match part.as_rule() {
+                Rule::subtask_target => {
+                    let target = first(part);
+                    subtask.target = Some(match target.as_rule() {
+                        Rule::nearest => Target::Nearest(self.ident(first(target))),
+                        Rule::position => Target::Position(self.position(target)),
+                        _ => Target::Name(self.ident(target)),
+                    });
+                }
+                Rule::subtask_after => subtask.after = children(part).map(|n| self.ident(n)).collect(),
+                _ => {}
+            }
+        }
+        subtask
+    }
+
+    fn policy(&mut self, pair: P<'_>, span: Span) -> Policy {
+        let mut policy = Policy { entries: vec![], span };
+        for entry in children(pair) {
+            let entry_span = self.span(&entry);
+            let lowered = match entry.as_rule() {
+                Rule::policy_on => {
+                    let mut inner = children(entry);
+                    let event = first(inner.next().expect("event"));
+                    let event_span = self.span(&event);
+                    let event = match event.as_rule() {
+                        Rule::event_delay => EventPhrase::Delay(self.quantity(first(event)), event_span),
+                        _ => EventPhrase::Words(children(event).map(|w| self.ident(w)).collect(), event_span),
+                    };
+                    let modules = inner.map(|m| self.ident(m)).collect();
+                    PolicyEntry::On { event, modules, span: entry_span }
+                }
+                Rule::policy_verify => PolicyEntry::Verify {
+                    gates: children(entry).map(|m| self.ident(m)).collect(),
+                    span: entry_span,
+                },
+                Rule::policy_budget => {
+                    PolicyEntry::Budget { queries: self.quantity(first(entry)), span: entry_span }
+                }
+                _ => continue,
+            };
+            policy.entries.push(lowered);
+        }
+        policy
+    }
+}
+
+fn binary(op: BinaryOp, left: Formula, right: Formula, span: Span) -> Formula {
+    Formula { kind: FormulaKind::Binary(op, Box::new(left), Box::new(right)), span }
+}

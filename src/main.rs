@@ -1,0 +1,117 @@
+//! `dexterc`, the dexter command line: `check` reports every mistake in
+//! `.dx` files; `explain` describes a diagnostic code.
+
+mod report;
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use dexter_compiler::diagnostic::Code;
+use dexter_compiler::workspace::DiskFileSystem;
+
+#[derive(Parser)]
+#[command(name = "dexterc", version, about = "The dexter compiler for robot-fleet missions")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check .dx files and report every mistake.
+    Check {
+        /// The files to check; each is checked with everything it imports.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// `human` (rendered, with source) or `json` (one document on stdout).
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+    },
+    /// Explain a diagnostic code, for instance `dexterc explain E0201`.
+    Explain {
+        /// The code; `all` lists every code.
+        code: String,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Human,
+    Json,
+}
+
+/// Exit codes: 0 no errors, 1 errors in the input, 2 unreadable input or wrong usage.
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => {
+            let code = if error.use_stderr() { 2 } else { 0 };
+            let _ = error.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli.command {
+        Command::Check { files, format } => check(&files, format),
+        Command::Explain { code } => explain(&code),
+    }
+}
+
+fn check(files: &[PathBuf], format: Format) -> ExitCode {
+    let outcome = dexter_compiler::check_files(&DiskFileSystem, files);
+    let sources = &outcome.workspace.sources;
+    for unreadable in &outcome.unreadable {
+        eprintln!("error: cannot read `{}`: {}", unreadable.path.display(), unreadable.reason);
+    }
+    match format {
+        Format::Json => {
+            let document = report::json(sources, &outcome.diagnostics);
+            let mut stdout = std::io::stdout().lock();
+            let written =
+                serde_json::to_writer_pretty(&mut stdout, &document).is_ok() && writeln!(stdout).is_ok();
+            if !written {
+                return ExitCode::from(2);
+            }
+        }
+        Format::Human => {
+            let colour =
+                std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+            let mut stderr = std::io::stderr().lock();
+            let _ = write!(stderr, "{}", report::render(sources, &outcome.diagnostics, colour));
+            let _ = writeln!(stderr, "{}", report::summary(&outcome.diagnostics, sources.len()));
+        }
+    }
+    if !outcome.unreadable.is_empty() {
+        ExitCode::from(2)
+    } else if outcome.diagnostics.iter().any(|d| d.is_error()) {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn explain(code: &str) -> ExitCode {
+    if code == "all" {
+        for code in Code::ALL {
+            println!("{}  {:<8} {}", code.as_str(), code.severity().as_str(), code.title());
+        }
+        return ExitCode::SUCCESS;
+    }
+    match Code::parse(code) {
+        Some(code) => {
+            println!(
+                "{} ({}): {}\n\n{}",
+                code.as_str(),
+                code.severity().as_str(),
+                code.title(),
+                code.explanation()
+            );
+            ExitCode::SUCCESS
+        }
+        None => {
+            eprintln!("error: no diagnostic code `{code}`; `dexterc explain all` lists them");
+            ExitCode::from(2)
+        }
+    }
+}

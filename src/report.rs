@@ -1,0 +1,231 @@
+//! Showing diagnostics to people (miette) and to tools (JSON).
+//!
+//! The JSON document is a public contract, described in the README; its
+//! `version` changes when a field changes meaning or goes away.
+
+use std::fmt;
+
+use dexter_compiler::diagnostic::{Diagnostic, Label, Severity};
+use dexter_compiler::source::{SourceMap, Span};
+use miette::{GraphicalReportHandler, GraphicalTheme, LabeledSpan, NamedSource, SourceCode};
+use serde::Serialize;
+
+/// Renders each diagnostic as miette draws it, sources and labels included.
+pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], colour: bool) -> String {
+    let theme = if colour { GraphicalTheme::unicode() } else { GraphicalTheme::unicode_nocolor() };
+    let handler = GraphicalReportHandler::new_themed(theme).with_width(100).with_links(false);
+    let mut out = String::new();
+    for diagnostic in diagnostics {
+        let report = Report::new(sources, diagnostic);
+        if handler.render_report(&mut out, &report).is_err() {
+            out.push_str(&format!("{}: {}\n", diagnostic.code.as_str(), diagnostic.message));
+        }
+    }
+    out
+}
+
+/// One diagnostic as miette sees it. Labels in other files than the primary
+/// one become related reports, since a miette report has one source.
+struct Report {
+    code: &'static str,
+    severity: Severity,
+    message: String,
+    help: Option<String>,
+    labels: Vec<(Span, String, bool)>,
+    source: NamedSource<String>,
+    related: Vec<Report>,
+}
+
+impl Report {
+    fn new(sources: &SourceMap, diagnostic: &Diagnostic) -> Self {
+        let file = diagnostic.primary.span.file;
+        let (here, elsewhere): (Vec<&Label>, Vec<&Label>) =
+            diagnostic.secondary.iter().partition(|label| label.span.file == file);
+        let mut labels = vec![(diagnostic.primary.span, diagnostic.primary.message.clone(), true)];
+        labels.extend(here.iter().map(|l| (l.span, l.message.clone(), false)));
+        let related = elsewhere
+            .iter()
+            .map(|label| Report {
+                code: "",
+                severity: diagnostic.severity(),
+                message: label.message.clone(),
+                help: None,
+                labels: vec![(label.span, label.message.clone(), true)],
+                source: named_source(sources, label.span),
+                related: vec![],
+            })
+            .collect();
+        Report {
+            code: diagnostic.code.as_str(),
+            severity: diagnostic.severity(),
+            message: diagnostic.message.clone(),
+            help: diagnostic.help.clone(),
+            labels,
+            source: named_source(sources, diagnostic.primary.span),
+            related,
+        }
+    }
+}
+
+fn named_source(sources: &SourceMap, span: Span) -> NamedSource<String> {
+    let file = sources.get(span.file);
+    NamedSource::new(file.path.display().to_string(), file.text.clone()).with_language("dx")
+}
+
+impl fmt::Debug for Report {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl fmt::Display for Report {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Report {}
+
+impl miette::Diagnostic for Report {
+    fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
+        (!self.code.is_empty()).then(|| Box::new(self.code) as Box<dyn fmt::Display>)
+    }
+
+    fn severity(&self) -> Option<miette::Severity> {
+        Some(match self.severity {
+            Severity::Error => miette::Severity::Error,
+            Severity::Warning => miette::Severity::Warning,
+        })
+    }
+
+    fn help<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
+        self.help.as_ref().map(|h| Box::new(h) as Box<dyn fmt::Display>)
+    }
+
+    fn source_code(&self) -> Option<&dyn SourceCode> {
+        Some(&self.source)
+    }
+
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
+        Some(Box::new(self.labels.iter().map(|(span, message, primary)| {
+            let label = Some(message.clone());
+            if *primary {
+                LabeledSpan::new_primary_with_span(label, (span.start, span.len()))
+            } else {
+                LabeledSpan::new_with_span(label, (span.start, span.len()))
+            }
+        })))
+    }
+
+    fn related<'a>(&'a self) -> Option<Box<dyn Iterator<Item = &'a dyn miette::Diagnostic> + 'a>> {
+        if self.related.is_empty() {
+            return None;
+        }
+        Some(Box::new(self.related.iter().map(|r| r as &dyn miette::Diagnostic)))
+    }
+}
+
+#[derive(Serialize)]
+pub struct JsonDocument {
+    pub version: u32,
+    pub files: Vec<String>,
+    pub summary: JsonSummary,
+    pub diagnostics: Vec<JsonDiagnostic>,
+}
+
+#[derive(Serialize)]
+pub struct JsonSummary {
+    pub errors: usize,
+    pub warnings: usize,
+}
+
+#[derive(Serialize)]
+pub struct JsonDiagnostic {
+    pub code: &'static str,
+    pub severity: &'static str,
+    pub message: String,
+    #[serde(flatten)]
+    pub location: JsonLocation,
+    pub label: String,
+    pub labels: Vec<JsonLabel>,
+    pub help: Option<String>,
+}
+
+#[derive(Serialize)]
+pub struct JsonLocation {
+    pub file: String,
+    /// Byte offsets into the file, end exclusive.
+    pub range: JsonRange,
+    pub start: JsonPosition,
+    pub end: JsonPosition,
+}
+
+#[derive(Serialize)]
+pub struct JsonRange {
+    pub start: usize,
+    pub end: usize,
+}
+
+#[derive(Serialize)]
+pub struct JsonPosition {
+    pub line: usize,
+    pub column: usize,
+}
+
+#[derive(Serialize)]
+pub struct JsonLabel {
+    #[serde(flatten)]
+    pub location: JsonLocation,
+    pub message: String,
+}
+
+fn location(sources: &SourceMap, span: Span) -> JsonLocation {
+    let file = sources.get(span.file);
+    let (start, end) = (file.line_column(span.start), file.line_column(span.end));
+    JsonLocation {
+        file: file.path.display().to_string(),
+        range: JsonRange { start: span.start, end: span.end },
+        start: JsonPosition { line: start.line, column: start.column },
+        end: JsonPosition { line: end.line, column: end.column },
+    }
+}
+
+pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> JsonDocument {
+    let files = (0..sources.len())
+        .map(|i| sources.path(dexter_compiler::source::FileId(i as u32)).display().to_string())
+        .collect();
+    let errors = diagnostics.iter().filter(|d| d.is_error()).count();
+    JsonDocument {
+        version: 1,
+        files,
+        summary: JsonSummary { errors, warnings: diagnostics.len() - errors },
+        diagnostics: diagnostics
+            .iter()
+            .map(|d| JsonDiagnostic {
+                code: d.code.as_str(),
+                severity: d.severity().as_str(),
+                message: d.message.clone(),
+                location: location(sources, d.primary.span),
+                label: d.primary.message.clone(),
+                labels: d
+                    .secondary
+                    .iter()
+                    .map(|l| JsonLabel { location: location(sources, l.span), message: l.message.clone() })
+                    .collect(),
+                help: d.help.clone(),
+            })
+            .collect(),
+    }
+}
+
+/// "2 errors, 1 warning"
+pub fn summary(diagnostics: &[Diagnostic], files: usize) -> String {
+    let errors = diagnostics.iter().filter(|d| d.is_error()).count();
+    let warnings = diagnostics.len() - errors;
+    let plural = |n: usize, word: &str| format!("{n} {word}{}", if n == 1 { "" } else { "s" });
+    let checked = plural(files, "file");
+    match (errors, warnings) {
+        (0, 0) => format!("checked {checked}: no problems"),
+        _ => format!("checked {checked}: {}, {}", plural(errors, "error"), plural(warnings, "warning")),
+    }
+}
