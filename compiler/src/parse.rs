@@ -419,14 +419,29 @@ fn children(pair: P<'_>) -> impl Iterator<Item = P<'_>> {
     pair.into_inner().filter(|p| !p.as_rule().is_keyword())
 }
 
+/// The end of a pair without the white space and comments pest keeps at
+/// its end when an optional or repeated last part matched nothing.
+fn tight_end(pair: &P<'_>) -> usize {
+    let span = pair.as_span();
+    let end = span.end();
+    match pair.clone().into_inner().last() {
+        Some(last) => {
+            let last_end = tight_end(&last);
+            let only_trivia = skip_trivia(&span.get_input()[..end], last_end) == Ok(end);
+            if only_trivia { last_end } else { end }
+        }
+        None => end,
+    }
+}
+
 fn first(pair: P<'_>) -> P<'_> {
     children(pair).next().expect("grammar guarantees a child")
 }
 
 impl Lower<'_> {
     fn span(&self, pair: &P<'_>) -> Span {
-        let s = pair.as_span();
-        Span::new(self.file, self.offset + s.start(), self.offset + s.end())
+        let start = pair.as_span().start();
+        Span::new(self.file, self.offset + start, self.offset + tight_end(pair))
     }
 
     fn ident(&self, pair: P<'_>) -> Ident {

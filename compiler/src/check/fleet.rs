@@ -1,7 +1,7 @@
 //! The world, feature kinds, skills, robot types and tasks.
 
 use super::Checker;
-use super::names::{Kind, duplicate};
+use super::names::{Kind, duplicate, said_twice};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::model::{self, AttributeType};
 use crate::source::{FileId, Span};
@@ -95,8 +95,7 @@ impl Checker<'_> {
         for extra in entries.iter().skip(1) {
             let first = span(&entries[0]);
             let second = span(extra);
-            let text = self.ws.sources.text(second).split_whitespace().next().unwrap_or("").to_string();
-            self.push(duplicate(&Ident { text, span: second }, first, what));
+            self.push(said_twice(second, first, what));
         }
         entries.first()
     }
@@ -216,7 +215,7 @@ impl Checker<'_> {
         // A second world with another name is still a second world.
         for extra in worlds.iter().skip(1) {
             if self.names.name_span(&extra.name.text) == Some(extra.name.span) {
-                self.push(duplicate(&extra.name, worlds[0].name.span, "a world"));
+                self.push(said_twice(extra.name.span, worlds[0].name.span, "a world"));
             }
         }
         let Some(world) = worlds.first() else { return };

@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 
 use super::Checker;
-use super::names::{Kind, duplicate};
+use super::names::{Kind, duplicate, said_twice};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::model::{self, Formula, TaskAtom, TaskClass};
 use crate::source::{FileId, Span};
@@ -20,8 +20,7 @@ impl Checker<'_> {
             .filter_map(|(_, item)| if let Item::Mission(m) = item { Some(m) } else { None })
             .collect();
         for extra in missions.iter().skip(1) {
-            let head = Ident { text: "mission".into(), span: extra.head };
-            self.push(duplicate(&head, missions[0].head, "a mission"));
+            self.push(said_twice(extra.head, missions[0].head, "a mission"));
         }
         let Some(mission) = missions.first() else {
             return;
@@ -266,10 +265,15 @@ impl Checker<'_> {
             if let Some(path) = find_path(&adjacency, to, from) {
                 let tasks = &self.model.tasks;
                 let name = |p: &model::Priority| tasks[p.high.task.0 as usize].name.clone();
+                let message = if path.is_empty() {
+                    format!("instances of `{}` are prioritized over themselves", name(&priorities[index]))
+                } else {
+                    format!("priorities form a cycle through `{}`", name(&priorities[index]))
+                };
                 let mut diagnostic = Diagnostic::new(
                     Code::PriorityCycle,
                     priorities[index].span,
-                    format!("priorities form a cycle through `{}`", name(&priorities[index])),
+                    message,
                     "this priority closes the cycle",
                 )
                 .with_help("remove or reverse one of these priorities");

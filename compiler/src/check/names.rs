@@ -181,6 +181,14 @@ pub fn duplicate(second: &Ident, first: Span, what: &str) -> Diagnostic {
         .with_help("rename one of them, or remove the second")
 }
 
+/// The diagnostic for something said twice that must be said once (the
+/// world, a robot's count, an event of the policy).
+pub fn said_twice(second: Span, first: Span, what: &str) -> Diagnostic {
+    Diagnostic::new(Code::Duplicate, second, format!("{what} is given twice"), "given again here")
+        .with_label(first, "first given here")
+        .with_help("keep only one")
+}
+
 /// `to` as seen from directory `from` (both as the user named them).
 fn relative_path(from: &Path, to: &Path) -> PathBuf {
     let from_norm = crate::workspace::normalize(from);

@@ -3,7 +3,7 @@
 //! paper's defaults.
 
 use super::Checker;
-use super::names::duplicate;
+use super::names::said_twice;
 use crate::diagnostic::{Code, Diagnostic};
 use crate::model::{EventKind, Gate, Module, Policy};
 use crate::source::{FileId, Span};
@@ -18,8 +18,7 @@ impl Checker<'_> {
             .collect();
         let head = |p: &syntax::Policy| Span::new(p.span.file, p.span.start, p.span.start + "policy".len());
         for extra in policies.iter().skip(1) {
-            let name = Ident { text: "policy".into(), span: head(extra) };
-            self.push(duplicate(&name, head(policies[0]), "a policy"));
+            self.push(said_twice(head(extra), head(policies[0]), "a policy"));
         }
         let Some(policy) = policies.first() else {
             return;
@@ -47,11 +46,7 @@ impl Checker<'_> {
                     };
                     if let Some((_, first)) = said.iter().find(|(k, _)| *k == kind) {
                         let text = self.ws.sources.text(span).to_string();
-                        self.push(duplicate(
-                            &Ident { text: text.clone(), span },
-                            *first,
-                            &format!("event `{text}`"),
-                        ));
+                        self.push(said_twice(span, *first, &format!("event `{text}`")));
                         continue;
                     }
                     said.push((kind, span));
@@ -62,11 +57,7 @@ impl Checker<'_> {
                 }
                 PolicyEntry::Verify { gates, span } => {
                     if let Some(first) = verify_span {
-                        self.push(duplicate(
-                            &Ident { text: "verify".into(), span: *span },
-                            first,
-                            "`verify`",
-                        ));
+                        self.push(said_twice(*span, first, "`verify`"));
                         continue;
                     }
                     verify_span = Some(*span);
@@ -74,11 +65,7 @@ impl Checker<'_> {
                 }
                 PolicyEntry::Budget { queries, span } => {
                     if let Some(first) = budget_span {
-                        self.push(duplicate(
-                            &Ident { text: "llm budget".into(), span: *span },
-                            first,
-                            "`llm budget`",
-                        ));
+                        self.push(said_twice(*span, first, "`llm budget`"));
                         continue;
                     }
                     budget_span = Some(*span);

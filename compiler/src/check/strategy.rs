@@ -114,7 +114,7 @@ impl Checker<'_> {
         let mut types = vec![None; subtasks.len()];
         for (index, subtask) in subtasks.iter().enumerate() {
             let mut at = index;
-            let mut steps = 0;
+            let mut chain = vec![index];
             types[index] = loop {
                 match &subtasks[at].robot {
                     SubtaskRobot::Type(name) => {
@@ -133,9 +133,10 @@ impl Checker<'_> {
                             }
                             break None;
                         };
-                        steps += 1;
-                        if next == index || steps > subtasks.len() {
-                            if at == index || next == index {
+                        if chain.contains(&next) {
+                            // Report a circle once, from its first subtask.
+                            let circle = &chain[chain.iter().position(|&c| c == next).unwrap_or(0)..];
+                            if circle.iter().min() == Some(&index) {
                                 self.push(
                                     Diagnostic::new(
                                         Code::DependencyCycle,
@@ -151,6 +152,7 @@ impl Checker<'_> {
                             }
                             break None;
                         }
+                        chain.push(next);
                         at = next;
                     }
                 }
