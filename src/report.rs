@@ -28,7 +28,8 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], colour: bool) -> 
 /// one become related reports, since a miette report has one source.
 struct Report {
     code: &'static str,
-    severity: Severity,
+    /// `None` for a related report, shown as a note.
+    severity: Option<Severity>,
     message: String,
     help: Option<String>,
     labels: Vec<(Span, String, bool)>,
@@ -47,7 +48,7 @@ impl Report {
             .iter()
             .map(|label| Report {
                 code: "",
-                severity: diagnostic.severity(),
+                severity: None,
                 message: label.message.clone(),
                 help: None,
                 labels: vec![(label.span, label.message.clone(), true)],
@@ -57,7 +58,7 @@ impl Report {
             .collect();
         Report {
             code: diagnostic.code.as_str(),
-            severity: diagnostic.severity(),
+            severity: Some(diagnostic.severity()),
             message: diagnostic.message.clone(),
             help: diagnostic.help.clone(),
             labels,
@@ -93,8 +94,9 @@ impl miette::Diagnostic for Report {
 
     fn severity(&self) -> Option<miette::Severity> {
         Some(match self.severity {
-            Severity::Error => miette::Severity::Error,
-            Severity::Warning => miette::Severity::Warning,
+            Some(Severity::Error) => miette::Severity::Error,
+            Some(Severity::Warning) => miette::Severity::Warning,
+            None => miette::Severity::Advice,
         })
     }
 

@@ -107,8 +107,8 @@ macro_rules! codes {
 codes! {
     Syntax = "E0001", Error, "syntax error",
         "The text does not follow the grammar of the .dx language. The message says what was expected at that point. Each top-level item (import, world, feature, skill, robot, task, mission, strategy, policy) is parsed on its own, so one broken item does not hide mistakes in the others.";
-    TooDeep = "E0002", Error, "nesting too deep",
-        "Parentheses or braces are nested more deeply than the compiler accepts (64 levels). No real mission needs this; split the formula into several statements.";
+    TooDeep = "E0002", Error, "nesting too deep or formula too large",
+        "Parentheses or braces are nested more deeply than the compiler accepts (64 levels), or one formula has more than 1000 operators. No real mission needs this; split the formula into several statements.";
     BadEscape = "E0003", Error, "invalid escape in a string",
         "Strings accept the escapes \\\" \\\\ \\n \\t \\r \\0 and \\u{XXXX}. Any other backslash sequence is an error; write \\\\ for a backslash.";
     NotUtf8 = "E0004", Error, "file is not UTF-8",

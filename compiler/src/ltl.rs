@@ -9,6 +9,9 @@
 use crate::model::Formula;
 use crate::parse::MAX_NESTING;
 
+/// Most tokens one raw formula may have; it bounds the depth of the tree.
+const MAX_TOKENS: usize = 4000;
+
 /// A syntax error at a byte offset of the formula text.
 #[derive(Debug, PartialEq)]
 pub struct LtlError {
@@ -20,6 +23,9 @@ pub struct LtlError {
 /// formula (or reports it and returns a placeholder).
 pub fn parse(text: &str, atom: &mut dyn FnMut(&str, usize) -> Formula) -> Result<Formula, LtlError> {
     let tokens = lex(text)?;
+    if tokens.len() > MAX_TOKENS {
+        return Err(LtlError { offset: 0, message: format!("formula of {} tokens; the limit is {MAX_TOKENS}", tokens.len()) });
+    }
     let mut parser = Parser { tokens, pos: 0, depth: 0, end: text.len(), atom };
     let formula = parser.equiv()?;
     match parser.tokens.get(parser.pos) {

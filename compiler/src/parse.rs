@@ -19,6 +19,10 @@ use crate::syntax::*;
 /// recursion of every later stage too.
 pub const MAX_NESTING: usize = 64;
 
+/// Most operators one formula may have; it bounds the depth of formula
+/// trees, which later stages walk recursively.
+pub const MAX_FORMULA_OPERATORS: usize = 1000;
+
 /// Most pest calls one item may take, against pathological backtracking.
 const CALL_LIMIT: usize = 50_000_000;
 
@@ -719,8 +723,20 @@ impl Lower<'_> {
                     mission.description = Some(description);
                     continue;
                 }
-                Rule::goal => Statement::Goal(self.formula(first(part))),
+                // A formula too large to keep leaves a placeholder, so that
+                // the mission does not also look empty.
+                Rule::goal => {
+                    if !self.small_enough(&part) {
+                        mission.statements.push(Statement::Goal(Formula { kind: FormulaKind::Bool(true), span: part_span }));
+                        continue;
+                    }
+                    Statement::Goal(self.formula(first(part)))
+                }
                 Rule::reactive_rule => {
+                    if !self.small_enough(&part) {
+                        mission.statements.push(Statement::Goal(Formula { kind: FormulaKind::Bool(true), span: part_span }));
+                        continue;
+                    }
                     let mut observations = vec![];
                     let mut condition = vec![];
                     let mut body = None;
@@ -762,6 +778,34 @@ impl Lower<'_> {
         }
         mission.head = head;
         mission
+    }
+
+    /// Whether a statement's formula is within [`MAX_FORMULA_OPERATORS`];
+    /// reports it if not.
+    fn small_enough(&mut self, statement: &P<'_>) -> bool {
+        let operators = statement
+            .clone()
+            .into_inner()
+            .flatten()
+            .filter(|p| {
+                matches!(p.as_rule(), Rule::unary_op | Rule::and_op | Rule::or_op | Rule::binary_op | Rule::implies_op)
+            })
+            .count();
+        if operators <= MAX_FORMULA_OPERATORS {
+            return true;
+        }
+        let span = self.span(statement);
+        let span = Span::new(span.file, span.start, span.start + 1);
+        self.diagnostics.push(
+            Diagnostic::new(
+                Code::TooDeep,
+                span,
+                format!("formula with {operators} operators; the limit is {MAX_FORMULA_OPERATORS}"),
+                "this formula is too large",
+            )
+            .with_help("split it into several statements"),
+        );
+        false
     }
 
     fn condition(&mut self, pair: P<'_>) -> Vec<Comparison> {
