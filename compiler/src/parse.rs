@@ -39,7 +39,6 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
     static LIMITS: std::sync::Once = std::sync::Once::new();
     LIMITS.call_once(|| {
         dexter_grammar::pest::set_call_limit(std::num::NonZeroUsize::new(CALL_LIMIT));
-        dexter_grammar::pest::set_error_detail(true);
     });
 
     let mut parsed = Parsed::default();
@@ -88,7 +87,13 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
                 // keyword), but never loop forever on one.
                 pos = end.max(pos + 1);
             }
-            Err(error) => {
+            Err(_) => {
+                // Pest's detailed error tracking halves its speed, so it is
+                // only switched on to parse a broken item a second time.
+                dexter_grammar::pest::set_error_detail(true);
+                let detailed = DexterParser::parse(Rule::item, &text[pos..]);
+                dexter_grammar::pest::set_error_detail(false);
+                let Err(error) = detailed else { break };
                 let (diagnostic, error_at) = syntax_error(file, text, pos, &error);
                 parsed.diagnostics.push(diagnostic);
                 pos = resume_point(text, pos, error_at.max(pos));
@@ -448,8 +453,20 @@ impl Lower<'_> {
         Span::new(self.file, self.offset + start, self.offset + tight_end(pair))
     }
 
-    fn ident(&self, pair: P<'_>) -> Ident {
-        Ident { text: pair.as_str().to_string(), span: self.span(&pair) }
+    fn ident(&mut self, pair: P<'_>) -> Ident {
+        let ident = Ident { text: pair.as_str().to_string(), span: self.span(&pair) };
+        if pair.as_rule() == Rule::name && dexter_grammar::RESERVED.contains(&ident.text.as_str()) {
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::Syntax,
+                    ident.span,
+                    format!("expected a name, found the reserved word `{}`", ident.text),
+                    "reserved word",
+                )
+                .with_help(format!("`{}` cannot be a name; choose another, like `{}_1`", ident.text, ident.text)),
+            );
+        }
+        ident
     }
 
     fn item(&mut self, pair: P<'_>) -> Option<Item> {

@@ -160,6 +160,7 @@ impl Checker<'_> {
                 };
                 attributes.push(model::Attribute { name: attribute.name.text.clone(), ty });
             }
+            self.ids.features.insert(feature.name.text.clone(), self.model.features.len());
             self.model.features.push(model::Feature {
                 name: feature.name.text.clone(),
                 description: feature.description.as_ref().map(|d| d.value.clone()),
@@ -196,6 +197,7 @@ impl Checker<'_> {
             for place in at.iter().chain(&to) {
                 self.feature_kind(place);
             }
+            self.ids.skills.insert(skill.name.text.clone(), model::SkillId(self.model.skills.len() as u32));
             self.model.skills.push(model::Skill {
                 name: skill.name.text.clone(),
                 description: skill.description.as_ref().map(|d| d.value.clone()),
@@ -253,7 +255,7 @@ impl Checker<'_> {
             self.feature_kind(&known.kind);
             let what = format!("`{}`", known.kind.text);
             let position = self.position(&known.position, &what);
-            let declared = self.model.features.iter().find(|f| f.name == known.kind.text).cloned();
+            let declared = self.feature(&known.kind.text).cloned();
             let mut attributes = Vec::new();
             for (name, value) in &known.attributes {
                 let Some(feature) = &declared else { continue };
@@ -332,7 +334,7 @@ impl Checker<'_> {
             let mut skills = Vec::new();
             for skill in &robot.skills {
                 if self.names.lookup(skill, Kind::Skill, &mut self.diagnostics).is_some() {
-                    if let Some(id) = self.model.skill(&skill.text) {
+                    if let Some(id) = self.skill_id(&skill.text) {
                         if !skills.contains(&id) {
                             skills.push(id);
                         }
@@ -362,6 +364,7 @@ impl Checker<'_> {
             } else {
                 starts = vec![(0.0, 0.0); count as usize];
             }
+            self.ids.robots.insert(name.clone(), model::RobotId(self.model.robots.len() as u32));
             self.model.robots.push(model::Robot {
                 name: name.clone(),
                 description: robot.description.as_ref().map(|d| d.value.clone()),
@@ -396,6 +399,7 @@ impl Checker<'_> {
                 self.names.lookup(&param.kind, Kind::Feature, &mut self.diagnostics);
                 params.push((param.name.text.clone(), param.kind.text.clone()));
             }
+            self.ids.tasks.insert(task.name.text.clone(), model::TaskId(self.model.tasks.len() as u32));
             self.model.tasks.push(model::Task {
                 name: task.name.text.clone(),
                 description: task.description.as_ref().map(|d| d.value.clone()),

@@ -144,7 +144,7 @@ impl Checker<'_> {
     /// A task reference whose arguments are variables in scope.
     pub(super) fn task_atom(&mut self, task: &TaskRef, vars: &Vars) -> Option<TaskAtom> {
         self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
-        let id = self.model.task(&task.name.text)?;
+        let id = self.task_id(&task.name.text)?;
         let params = self.model.tasks[id.0 as usize].params.clone();
         if !self.argument_count(task, &params) {
             return None;
@@ -215,7 +215,7 @@ impl Checker<'_> {
     fn task_class(&mut self, side: &syntax::PrioritySide) -> Option<TaskClass> {
         let task = &side.task;
         self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
-        let id = self.model.task(&task.name.text)?;
+        let id = self.task_id(&task.name.text)?;
         let params = self.model.tasks[id.0 as usize].params.clone();
         if !self.argument_count(task, &params) {
             return None;
@@ -302,12 +302,13 @@ impl Checker<'_> {
         let mut problems: Vec<Diagnostic> = Vec::new();
         let names = &self.names;
         let model = &self.model;
+        let ids = &self.ids.tasks;
         let result = crate::ltl::parse(&text.value, &mut |name, offset| {
             let ident = Ident { text: name.to_string(), span: at(offset, name.len()) };
             match names.find(&ident, Kind::Task) {
                 Err(d) => problems.push(d),
                 Ok(_) => {
-                    if let Some(id) = model.task(name) {
+                    if let Some(&id) = ids.get(name) {
                         if model.tasks[id.0 as usize].params.is_empty() {
                             return Formula::Task(TaskAtom { task: id, args: vec![] });
                         }

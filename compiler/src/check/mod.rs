@@ -15,7 +15,9 @@ mod strategy;
 mod values;
 
 use crate::diagnostic::{Code, Diagnostic};
-use crate::model::Model;
+use std::collections::HashMap;
+
+use crate::model::{Model, RobotId, SkillId, TaskId};
 use crate::source::FileId;
 use crate::syntax::Item;
 use crate::workspace::Workspace;
@@ -35,7 +37,7 @@ pub struct Checked {
 pub fn check(ws: &Workspace, root: FileId) -> Checked {
     let unit = ws.closure(root);
     let mut checker =
-        Checker { ws, names: Names::collect(ws, &unit), model: Model::default(), diagnostics: Vec::new() };
+        Checker { ws, names: Names::collect(ws, &unit), model: Model::default(), ids: Ids::default(), diagnostics: Vec::new() };
     checker.diagnostics.append(&mut checker.names.diagnostics);
 
     let items: Vec<(FileId, &Item)> = (0..ws.files.len())
@@ -62,7 +64,36 @@ struct Checker<'w> {
     ws: &'w Workspace,
     names: Names<'w>,
     model: Model,
+    ids: Ids,
     diagnostics: Vec<Diagnostic>,
+}
+
+/// Positions in the model's vectors by name, filled as they are pushed, so
+/// large missions check in linear time.
+#[derive(Default)]
+struct Ids {
+    features: HashMap<String, usize>,
+    skills: HashMap<String, SkillId>,
+    robots: HashMap<String, RobotId>,
+    tasks: HashMap<String, TaskId>,
+}
+
+impl Checker<'_> {
+    fn feature(&self, name: &str) -> Option<&crate::model::Feature> {
+        self.ids.features.get(name).map(|&i| &self.model.features[i])
+    }
+
+    fn skill_id(&self, name: &str) -> Option<SkillId> {
+        self.ids.skills.get(name).copied()
+    }
+
+    fn robot_id(&self, name: &str) -> Option<RobotId> {
+        self.ids.robots.get(name).copied()
+    }
+
+    fn task_id(&self, name: &str) -> Option<TaskId> {
+        self.ids.tasks.get(name).copied()
+    }
 }
 
 impl Checker<'_> {
@@ -77,7 +108,7 @@ impl Checker<'_> {
             return;
         }
         for (index, skill) in self.model.skills.iter().enumerate() {
-            let id = crate::model::SkillId(index as u32);
+            let id = SkillId(index as u32);
             if self.model.robots.iter().any(|r| r.skills.contains(&id)) {
                 continue;
             }

@@ -24,7 +24,7 @@ impl Checker<'_> {
     fn strategy(&mut self, strategy: &syntax::Strategy) -> Option<model::Strategy> {
         let task = &strategy.task;
         self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
-        let task_id = self.model.task(&task.name.text)?;
+        let task_id = self.task_id(&task.name.text)?;
         let params = self.model.tasks[task_id.0 as usize].params.clone();
         if !self.argument_count(task, &params) {
             return None;
@@ -62,7 +62,7 @@ impl Checker<'_> {
             let skill = self
                 .names
                 .lookup(&subtask.skill, Kind::Skill, &mut self.diagnostics)
-                .and(self.model.skill(&subtask.skill.text));
+                .and(self.skill_id(&subtask.skill.text));
             let robot = robot_of[index];
             if let (Some(skill), Some(robot)) = (skill, robot) {
                 self.capability(subtask, robot, skill);
@@ -119,12 +119,12 @@ impl Checker<'_> {
                 match &subtasks[at].robot {
                     SubtaskRobot::Type(name) => {
                         if at != index {
-                            break self.model.robot(&name.text); // reported where it is written
+                            break self.robot_id(&name.text); // reported where it is written
                         }
                         break self
                             .names
                             .lookup(name, Kind::Robot, &mut self.diagnostics)
-                            .and(self.model.robot(&name.text));
+                            .and(self.robot_id(&name.text));
                     }
                     SubtaskRobot::SameAs(label) => {
                         let Some(next) = subtasks.iter().position(|s| s.label.text == label.text) else {

@@ -114,7 +114,7 @@ impl Checker<'_> {
                 self.unbound(&comparison.var, vars);
                 continue;
             };
-            let Some(feature) = self.model.features.iter().find(|f| f.name == *kind) else {
+            let Some(feature) = self.feature(kind) else {
                 // Undeclared feature kind: warned where it is observed; its
                 // attributes cannot be checked.
                 continue;
