@@ -62,7 +62,8 @@ fn the_two_scenarios_import_their_fleets() {
         let output = dexterc(&["check", "--format", "json", mission], &root());
         assert_eq!(output.status.code(), Some(0));
         let document = json(&output);
-        let files: Vec<&str> = document["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+        let files: Vec<&str> =
+            document["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
         assert!(files.iter().any(|f| f.ends_with(fleet)), "{mission} loads {fleet}: {files:?}");
         assert_eq!(document["summary"]["errors"], 0);
     }
@@ -154,7 +155,12 @@ fn hostile_input_gives_diagnostics_not_panics() {
         let output = scratch.check(file);
         assert_rejected(&output, code);
         let count = json(&output)["diagnostics"].as_array().unwrap().len();
-        assert_eq!(count, 1, "{file}: one mistake, one diagnostic: {}", String::from_utf8_lossy(&output.stdout));
+        assert_eq!(
+            count,
+            1,
+            "{file}: one mistake, one diagnostic: {}",
+            String::from_utf8_lossy(&output.stdout)
+        );
     }
 }
 

@@ -42,11 +42,8 @@ fn run(root: &Path, json: bool) -> (i32, String, String) {
 
 /// `(file, line, code)` for every `//~` annotation in the `.dx` files of a case.
 fn expected(root: &Path, case_is_dir: bool) -> BTreeSet<(String, usize, String)> {
-    let files: Vec<PathBuf> = if case_is_dir {
-        walk(root.parent().unwrap())
-    } else {
-        vec![root.to_path_buf()]
-    };
+    let files: Vec<PathBuf> =
+        if case_is_dir { walk(root.parent().unwrap()) } else { vec![root.to_path_buf()] };
     let mut out = BTreeSet::new();
     for file in files {
         let text = String::from_utf8_lossy(&std::fs::read(&file).unwrap()).into_owned();
@@ -78,7 +75,8 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 fn every_case_reports_exactly_its_annotations() {
     let mut failures = Vec::new();
     for (name, root) in cases() {
-        let is_dir = root.ends_with("main.dx") && root.parent().unwrap().file_name().unwrap() == name.as_str();
+        let is_dir =
+            root.ends_with("main.dx") && root.parent().unwrap().file_name().unwrap() == name.as_str();
         let (status, stdout, _) = run(&root, true);
         let document: serde_json::Value = serde_json::from_str(&stdout).expect("json output");
         let actual: BTreeSet<(String, usize, String)> = document["diagnostics"]
@@ -122,10 +120,13 @@ fn rendered_and_json_output_snapshots() {
 fn every_code_has_a_case() {
     let output = Command::new(env!("CARGO_BIN_EXE_dexterc")).args(["explain", "all"]).output().unwrap();
     let listing = String::from_utf8(output.stdout).unwrap();
-    let covered: BTreeSet<String> = cases().iter().flat_map(|(_, root)| {
-        let is_dir = root.ends_with("main.dx");
-        expected(root, is_dir).into_iter().map(|(_, _, code)| code)
-    }).collect();
+    let covered: BTreeSet<String> = cases()
+        .iter()
+        .flat_map(|(_, root)| {
+            let is_dir = root.ends_with("main.dx");
+            expected(root, is_dir).into_iter().map(|(_, _, code)| code)
+        })
+        .collect();
     let codes: Vec<&str> = listing.lines().filter_map(|l| l.split_whitespace().next()).collect();
     assert!(codes.len() > 30, "explain all lists the codes");
     let missing: Vec<&&str> = codes.iter().filter(|c| !covered.contains(**c)).collect();

@@ -8,7 +8,7 @@ pub fn mission(target_lines: usize) -> String {
     let scale = (target_lines / 100).max(1);
     let (features, skills, robots, tasks) = (scale, scale * 5, scale * 2, scale * 10);
     let mut out = String::new();
-    let mut line = |out: &mut String, text: String| {
+    let line = |out: &mut String, text: String| {
         out.push_str(&text);
         out.push('\n');
     };
@@ -16,14 +16,32 @@ pub fn mission(target_lines: usize) -> String {
     line(&mut out, "world generated {".into());
     line(&mut out, "    area 1000 m x 1000 m".into());
     for i in 0..features {
-        line(&mut out, format!("    feature_{i} at ({}, {}) {{ level: high, radius: {} m }}", i % 1000, (i * 7) % 1000, i % 9 + 1));
+        line(
+            &mut out,
+            format!(
+                "    feature_{i} at ({}, {}) {{ level: high, radius: {} m }}",
+                i % 1000,
+                (i * 7) % 1000,
+                i % 9 + 1
+            ),
+        );
     }
     line(&mut out, "}".into());
     for i in 0..features {
-        line(&mut out, format!("feature feature_{i} \"a kind of thing {i}\" {{ level: low | high, radius: length }}"));
+        line(
+            &mut out,
+            format!("feature feature_{i} \"a kind of thing {i}\" {{ level: low | high, radius: length }}"),
+        );
     }
     for i in 0..skills {
-        line(&mut out, format!("skill skill_{i} \"does thing {i}\" {{ takes {} s  at feature_{} }}", i % 30 + 1, i % features));
+        line(
+            &mut out,
+            format!(
+                "skill skill_{i} \"does thing {i}\" {{ takes {} s  at feature_{} }}",
+                i % 30 + 1,
+                i % features
+            ),
+        );
     }
     for i in 0..robots {
         line(&mut out, format!("robot robot_{i} \"robot type {i}\" {{"));
@@ -44,7 +62,9 @@ pub fn mission(target_lines: usize) -> String {
         let kind = i % features;
         line(
             &mut out,
-            format!("    on feature_{kind} x where x.level == high and x.radius > 2 m => eventually task_{i}(x)"),
+            format!(
+                "    on feature_{kind} x where x.level == high and x.radius > 2 m => eventually task_{i}(x)"
+            ),
         );
     }
     for i in 0..tasks / 4 {
@@ -52,7 +72,9 @@ pub fn mission(target_lines: usize) -> String {
         if a % features == b % features {
             line(
                 &mut out,
-                format!("    prioritize task_{a}(x) where x.level == high over task_{b}(y) where y.level == low"),
+                format!(
+                    "    prioritize task_{a}(x) where x.level == high over task_{b}(y) where y.level == low"
+                ),
             );
         }
     }
@@ -64,9 +86,21 @@ pub fn mission(target_lines: usize) -> String {
         let robot = i % robots;
         let (first, second) = ((robot * 5) % skills, (robot * 5 + 1) % skills);
         let _ = writeln!(out, "strategy task_{task}(x) \"strategy {i}\" {{");
-        let _ = writeln!(out, "    go:   robot_{robot} does skill_{first} at nearest feature_{}", first % features);
-        let _ = writeln!(out, "    work: same robot as go does skill_{second} at nearest feature_{} after go", second % features);
-        let _ = writeln!(out, "    done: robot_{robot} does skill_{first} at nearest feature_{} after work", first % features);
+        let _ = writeln!(
+            out,
+            "    go:   robot_{robot} does skill_{first} at nearest feature_{}",
+            first % features
+        );
+        let _ = writeln!(
+            out,
+            "    work: same robot as go does skill_{second} at nearest feature_{} after go",
+            second % features
+        );
+        let _ = writeln!(
+            out,
+            "    done: robot_{robot} does skill_{first} at nearest feature_{} after work",
+            first % features
+        );
         let _ = writeln!(out, "}}");
         written += 5;
         i += 1;

@@ -19,6 +19,7 @@ struct Sample {
 }
 
 /// Runs the command once, measuring wall time and the child's peak RSS.
+#[allow(clippy::zombie_processes)] // reaped by wait4 below, which also gives the rusage
 fn run_once(binary: &Path, file: &Path) -> Sample {
     let start = Instant::now();
     let child = Command::new(binary)

@@ -24,7 +24,10 @@ pub struct LtlError {
 pub fn parse(text: &str, atom: &mut dyn FnMut(&str, usize) -> Formula) -> Result<Formula, LtlError> {
     let tokens = lex(text)?;
     if tokens.len() > MAX_TOKENS {
-        return Err(LtlError { offset: 0, message: format!("formula of {} tokens; the limit is {MAX_TOKENS}", tokens.len()) });
+        return Err(LtlError {
+            offset: 0,
+            message: format!("formula of {} tokens; the limit is {MAX_TOKENS}", tokens.len()),
+        });
     }
     let mut parser = Parser { tokens, pos: 0, depth: 0, end: text.len(), atom };
     let formula = parser.equiv()?;
@@ -228,7 +231,9 @@ mod tests {
         assert_eq!(parse_names("G (a").unwrap_err().offset, 4);
         assert_eq!(parse_names("a & & b").unwrap_err().offset, 4);
         assert_eq!(parse_names("a $ b").unwrap_err().offset, 2);
-        let deep = "(".repeat(10_000) + "a" + &")".repeat(10_000);
+        let deep = "(".repeat(300) + "a" + &")".repeat(300);
         assert!(parse_names(&deep).unwrap_err().message.contains("deeply"));
+        let long = "a".to_string() + &" & a".repeat(5000);
+        assert!(parse_names(&long).unwrap_err().message.contains("limit"));
     }
 }

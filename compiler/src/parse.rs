@@ -264,7 +264,7 @@ fn syntax_error(
         _ => format!("unexpected {found_words}"),
     };
     let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
-    if let Some(help) = syntax_help(&expected, &found) {
+    if let Some(help) = syntax_help(&expected, found) {
         diagnostic = diagnostic.with_help(help);
     }
     (diagnostic, at)
@@ -463,7 +463,10 @@ impl Lower<'_> {
                     format!("expected a name, found the reserved word `{}`", ident.text),
                     "reserved word",
                 )
-                .with_help(format!("`{}` cannot be a name; choose another, like `{}_1`", ident.text, ident.text)),
+                .with_help(format!(
+                    "`{}` cannot be a name; choose another, like `{}_1`",
+                    ident.text, ident.text
+                )),
             );
         }
         ident
@@ -744,14 +747,20 @@ impl Lower<'_> {
                 // the mission does not also look empty.
                 Rule::goal => {
                     if !self.small_enough(&part) {
-                        mission.statements.push(Statement::Goal(Formula { kind: FormulaKind::Bool(true), span: part_span }));
+                        mission.statements.push(Statement::Goal(Formula {
+                            kind: FormulaKind::Bool(true),
+                            span: part_span,
+                        }));
                         continue;
                     }
                     Statement::Goal(self.formula(first(part)))
                 }
                 Rule::reactive_rule => {
                     if !self.small_enough(&part) {
-                        mission.statements.push(Statement::Goal(Formula { kind: FormulaKind::Bool(true), span: part_span }));
+                        mission.statements.push(Statement::Goal(Formula {
+                            kind: FormulaKind::Bool(true),
+                            span: part_span,
+                        }));
                         continue;
                     }
                     let mut observations = vec![];
@@ -805,7 +814,10 @@ impl Lower<'_> {
             .into_inner()
             .flatten()
             .filter(|p| {
-                matches!(p.as_rule(), Rule::unary_op | Rule::and_op | Rule::or_op | Rule::binary_op | Rule::implies_op)
+                matches!(
+                    p.as_rule(),
+                    Rule::unary_op | Rule::and_op | Rule::or_op | Rule::binary_op | Rule::implies_op
+                )
             })
             .count();
         if operators <= MAX_FORMULA_OPERATORS {

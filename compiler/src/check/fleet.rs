@@ -333,12 +333,11 @@ impl Checker<'_> {
             };
             let mut skills = Vec::new();
             for skill in &robot.skills {
-                if self.names.lookup(skill, Kind::Skill, &mut self.diagnostics).is_some() {
-                    if let Some(id) = self.skill_id(&skill.text) {
-                        if !skills.contains(&id) {
-                            skills.push(id);
-                        }
-                    }
+                if self.names.lookup(skill, Kind::Skill, &mut self.diagnostics).is_some()
+                    && let Some(id) = self.skill_id(&skill.text)
+                    && !skills.contains(&id)
+                {
+                    skills.push(id);
                 }
             }
             let mut starts = Vec::new();

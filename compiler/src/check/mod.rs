@@ -36,8 +36,13 @@ pub struct Checked {
 /// repeated here: they live in [`Workspace::diagnostics`].
 pub fn check(ws: &Workspace, root: FileId) -> Checked {
     let unit = ws.closure(root);
-    let mut checker =
-        Checker { ws, names: Names::collect(ws, &unit), model: Model::default(), ids: Ids::default(), diagnostics: Vec::new() };
+    let mut checker = Checker {
+        ws,
+        names: Names::collect(ws, &unit),
+        model: Model::default(),
+        ids: Ids::default(),
+        diagnostics: Vec::new(),
+    };
     checker.diagnostics.append(&mut checker.names.diagnostics);
 
     let items: Vec<(FileId, &Item)> = (0..ws.files.len())

@@ -129,6 +129,7 @@ impl<'w> Names<'w> {
     }
 
     /// Like [`Names::lookup`], but gives the diagnostic back to the caller.
+    #[allow(clippy::result_large_err)] // the error is the diagnostic itself, made once
     pub fn find(&self, name: &Ident, kind: Kind) -> Result<Decl, Diagnostic> {
         let Some(&decl) = self.decls.get(name.text.as_str()) else {
             let code = if kind == Kind::Task { Code::UndefinedTask } else { Code::UnknownName };

@@ -255,25 +255,27 @@ impl Checker<'_> {
                 }
             }
         };
-        if let Some(required) = required {
-            if kind.as_deref() != Some(required.as_str()) {
-                let skill_name = &subtask.skill.text;
-                let found = match &kind {
-                    Some(kind) => format!("a {kind}"),
-                    None if subtask.target.is_none() => "no place".to_string(),
-                    None => "a bare position".to_string(),
-                };
-                self.push(
-                    Diagnostic::new(
-                        Code::WrongLocation,
-                        span,
-                        format!("skill `{skill_name}` must happen at a {required}, but this subtask goes to {found}"),
-                        format!("not a {required}"),
-                    )
-                    .with_help(format!("write `at nearest {required}`")),
-                );
-                return None;
-            }
+        if let Some(required) = required
+            && kind.as_deref() != Some(required.as_str())
+        {
+            let skill_name = &subtask.skill.text;
+            let found = match &kind {
+                Some(kind) => format!("a {kind}"),
+                None if subtask.target.is_none() => "no place".to_string(),
+                None => "a bare position".to_string(),
+            };
+            self.push(
+                Diagnostic::new(
+                    Code::WrongLocation,
+                    span,
+                    format!(
+                        "skill `{skill_name}` must happen at a {required}, but this subtask goes to {found}"
+                    ),
+                    format!("not a {required}"),
+                )
+                .with_help(format!("write `at nearest {required}`")),
+            );
+            return None;
         }
         Some(target)
     }

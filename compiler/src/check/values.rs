@@ -184,22 +184,22 @@ impl Checker<'_> {
         let x = units::to_si(&position.x, Dimension::Length, Bare::Metres, what, &mut self.diagnostics);
         let y = units::to_si(&position.y, Dimension::Length, Bare::Metres, what, &mut self.diagnostics);
         let (x, y) = (x?, y?);
-        if let Some(world) = &self.model.world {
-            if !(0.0..=world.width).contains(&x) || !(0.0..=world.height).contains(&y) {
-                let (width, height, name) = (world.width, world.height, world.name.clone());
-                let world_span = self.names.name_span(&name).unwrap_or(world.span);
-                self.push(
-                    Diagnostic::new(
-                        Code::OutsideWorld,
-                        position.span,
-                        format!("{what} ({x}, {y}) lies outside world `{name}`"),
-                        "outside the area",
-                    )
-                    .with_label(world_span, format!("the area is {width} m x {height} m"))
-                    .with_help(format!("positions run from (0, 0) to ({width}, {height})")),
-                );
-                return None;
-            }
+        if let Some(world) = &self.model.world
+            && (!(0.0..=world.width).contains(&x) || !(0.0..=world.height).contains(&y))
+        {
+            let (width, height, name) = (world.width, world.height, world.name.clone());
+            let world_span = self.names.name_span(&name).unwrap_or(world.span);
+            self.push(
+                Diagnostic::new(
+                    Code::OutsideWorld,
+                    position.span,
+                    format!("{what} ({x}, {y}) lies outside world `{name}`"),
+                    "outside the area",
+                )
+                .with_label(world_span, format!("the area is {width} m x {height} m"))
+                .with_help(format!("positions run from (0, 0) to ({width}, {height})")),
+            );
+            return None;
         }
         Some((x, y))
     }
