@@ -121,6 +121,8 @@ codes! {
         "An import must name a .dx file, not a directory.";
     ImportCycle = "E0103", Error, "import cycle",
         "Files import each other in a circle (a file that imports itself is the smallest circle). Move the shared declarations into a file that both import.";
+    MapNotFound = "E0105", Error, "map file not found",
+        "A world names an occupancy map file that does not exist. Map paths are relative to the directory of the file that declares the world.";
     NotImported = "E0104", Error, "name declared in a file that is not imported",
         "The name is declared in another file of this check, but the file that uses it does not import that file, directly or through its imports. Add the import the help line suggests.";
     UnknownName = "E0201", Error, "unknown name",

@@ -18,6 +18,7 @@ use crate::syntax::Item;
 pub trait FileSystem {
     fn read(&self, path: &Path) -> io::Result<Vec<u8>>;
     fn is_dir(&self, path: &Path) -> bool;
+    fn is_file(&self, path: &Path) -> bool;
     /// A name that is the same for every path to the same file.
     fn identity(&self, path: &Path) -> PathBuf {
         normalize(path)
@@ -34,6 +35,10 @@ impl FileSystem for DiskFileSystem {
 
     fn is_dir(&self, path: &Path) -> bool {
         path.is_dir()
+    }
+
+    fn is_file(&self, path: &Path) -> bool {
+        path.is_file()
     }
 
     fn identity(&self, path: &Path) -> PathBuf {
@@ -63,6 +68,10 @@ impl FileSystem for MemoryFileSystem {
             return Err(io::Error::other("is a directory"));
         }
         self.files.get(&normalize(path)).cloned().ok_or_else(|| io::ErrorKind::NotFound.into())
+    }
+
+    fn is_file(&self, path: &Path) -> bool {
+        self.files.contains_key(&normalize(path))
     }
 
     fn is_dir(&self, path: &Path) -> bool {
@@ -247,10 +256,32 @@ impl Loader<'_> {
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut imports = Vec::new();
         for item in &parsed.items {
-            let Item::Import(import) = item else { continue };
-            let target = normalize(&base.join(&import.path.value));
-            if let Some(imported) = self.import(&target, import.path.span) {
-                imports.push((imported, import.path.span));
+            match item {
+                Item::Import(import) => {
+                    let target = normalize(&base.join(&import.path.value));
+                    if let Some(imported) = self.import(&target, import.path.span) {
+                        imports.push((imported, import.path.span));
+                    }
+                }
+                // The world's map is read by the runtime; a missing one is
+                // a mistake in the file that names it.
+                Item::World(world) => {
+                    for map in &world.maps {
+                        let target = normalize(&base.join(&map.value));
+                        if !self.fs.is_file(&target) {
+                            self.ws.diagnostics.push(
+                                Diagnostic::new(
+                                    Code::MapNotFound,
+                                    map.span,
+                                    format!("map file `{}` not found", target.display()),
+                                    "no such file",
+                                )
+                                .with_help("map paths are relative to the directory of this file"),
+                            );
+                        }
+                    }
+                }
+                _ => {}
             }
         }
         self.ws.files[id.0 as usize] = ParsedFile { items: parsed.items, imports };

@@ -16,6 +16,10 @@ impl Checker<'_> {
         match self.names.find(name, Kind::Feature) {
             Ok(_) => {}
             Err(d) if d.code == Code::UnknownName => {
+                // One warning per kind: later uses are the same decision.
+                if !self.undeclared_features.insert(name.text.clone()) {
+                    return;
+                }
                 let mut warning = Diagnostic::new(
                     Code::UndeclaredFeature,
                     name.span,

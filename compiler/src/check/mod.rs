@@ -15,7 +15,7 @@ mod strategy;
 mod values;
 
 use crate::diagnostic::{Code, Diagnostic};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use crate::model::{Model, RobotId, SkillId, TaskId};
 use crate::source::FileId;
@@ -41,6 +41,7 @@ pub fn check(ws: &Workspace, root: FileId) -> Checked {
         names: Names::collect(ws, &unit),
         model: Model::default(),
         ids: Ids::default(),
+        undeclared_features: HashSet::new(),
         diagnostics: Vec::new(),
     };
     checker.diagnostics.append(&mut checker.names.diagnostics);
@@ -70,6 +71,8 @@ struct Checker<'w> {
     names: Names<'w>,
     model: Model,
     ids: Ids,
+    /// Feature kinds already warned about (W0001 once per kind).
+    undeclared_features: HashSet<String>,
     diagnostics: Vec<Diagnostic>,
 }
 
