@@ -60,18 +60,24 @@ impl Checker<'_> {
         Some(value)
     }
 
+    /// Reports a unit on a quantity that must be a plain number.
+    pub(super) fn has_unit(&mut self, q: &Quantity, what: &str) -> bool {
+        let Some(unit) = &q.unit else { return false };
+        self.push(
+            Diagnostic::new(
+                Code::UnitMismatch,
+                unit.span,
+                format!("{what} is a plain number"),
+                "no unit allowed",
+            )
+            .with_help(format!("write {}", q.value)),
+        );
+        true
+    }
+
     /// A whole number greater than zero (robot counts, budgets).
     pub(super) fn positive_count(&mut self, q: &Quantity, what: &str) -> Option<u32> {
-        if let Some(unit) = &q.unit {
-            self.push(
-                Diagnostic::new(
-                    Code::UnitMismatch,
-                    unit.span,
-                    format!("{what} is a plain number"),
-                    "no unit allowed",
-                )
-                .with_help(format!("write {}", q.value)),
-            );
+        if self.has_unit(q, what) {
             return None;
         }
         if q.value < 1.0 || q.value.fract() != 0.0 || q.value > u32::MAX as f64 {

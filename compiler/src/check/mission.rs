@@ -211,9 +211,9 @@ impl Checker<'_> {
         false
     }
 
-    /// One side of a priority: its task reference binds its own variables.
-    fn task_class(&mut self, side: &syntax::PrioritySide) -> Option<TaskClass> {
-        let task = &side.task;
+    /// A task reference that binds its own arguments as variables of the
+    /// task's parameter kinds (a priority side, a strategy's head).
+    pub(super) fn binding_task_ref(&mut self, task: &TaskRef) -> Option<(model::TaskId, Vars)> {
         self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
         let id = self.task_id(&task.name.text)?;
         let params = self.model.tasks[id.0 as usize].params.clone();
@@ -228,8 +228,14 @@ impl Checker<'_> {
             }
             vars.push((arg.text.clone(), kind.clone(), arg.span));
         }
+        Some((id, vars))
+    }
+
+    /// One side of a priority.
+    fn task_class(&mut self, side: &syntax::PrioritySide) -> Option<TaskClass> {
+        let (task, vars) = self.binding_task_ref(&side.task)?;
         let condition = self.conditions(&side.condition, &vars);
-        Some(TaskClass { task: id, args: task.args.iter().map(|a| a.text.clone()).collect(), condition })
+        Some(TaskClass { task, args: vars.into_iter().map(|(v, ..)| v).collect(), condition })
     }
 
     /// Reports each cycle of the "served before" relation between task

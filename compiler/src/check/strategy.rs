@@ -22,21 +22,7 @@ impl Checker<'_> {
     }
 
     fn strategy(&mut self, strategy: &syntax::Strategy) -> Option<model::Strategy> {
-        let task = &strategy.task;
-        self.names.lookup(&task.name, Kind::Task, &mut self.diagnostics)?;
-        let task_id = self.task_id(&task.name.text)?;
-        let params = self.model.tasks[task_id.0 as usize].params.clone();
-        if !self.argument_count(task, &params) {
-            return None;
-        }
-        let mut vars: Vars = Vec::new();
-        for (arg, (_, kind)) in task.args.iter().zip(&params) {
-            if let Some((_, _, first)) = vars.iter().find(|(v, ..)| *v == arg.text) {
-                self.push(duplicate(arg, *first, &format!("variable `{}`", arg.text)));
-                continue;
-            }
-            vars.push((arg.text.clone(), kind.clone(), arg.span));
-        }
+        let (task_id, vars) = self.binding_task_ref(&strategy.task)?;
         for need in &strategy.needs {
             self.feature_kind(need);
         }

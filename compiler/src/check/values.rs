@@ -46,16 +46,7 @@ impl Checker<'_> {
             }
             (AttributeType::Bool, Value::Bool(b, _)) => Some(AttributeValue::Bool(*b)),
             (AttributeType::Int | AttributeType::Number, Value::Quantity(q)) => {
-                if let Some(unit) = &q.unit {
-                    self.push(
-                        Diagnostic::new(
-                            Code::UnitMismatch,
-                            unit.span,
-                            format!("{what} is a plain number"),
-                            "no unit allowed",
-                        )
-                        .with_help(format!("write {}", q.value)),
-                    );
+                if self.has_unit(q, &what) {
                     return None;
                 }
                 if *ty == AttributeType::Int && q.value.fract() != 0.0 {
