@@ -284,9 +284,8 @@ fn found_at(text: &str, at: usize) -> &str {
             .find(|sym| rest.starts_with(*sym))
             .map_or(first.len_utf8(), |sym| sym.len())
     };
-    let token = &rest[..len.min(40)];
-    // Never cut inside a character.
-    let mut end = token.len();
+    // At most 40 bytes, never cut inside a character.
+    let mut end = len.min(40);
     while !rest.is_char_boundary(end) {
         end -= 1;
     }
@@ -399,6 +398,9 @@ fn rule_words(rule: Rule) -> String {
 fn syntax_help(expected: &[String], found: &str) -> Option<String> {
     if expected.iter().any(|e| e == "a name") && dexter_grammar::RESERVED.contains(&found) {
         return Some(format!("`{found}` is a reserved word and cannot be a name"));
+    }
+    if found.starts_with(|c: char| !c.is_ascii() && c.is_alphabetic()) {
+        return Some("names use ASCII letters, digits and `_`, and start with a letter or `_`".into());
     }
     if found == "=" && expected.iter().any(|e| e.contains("==")) {
         return Some("compare with `==`".into());
@@ -1009,4 +1011,52 @@ impl Lower<'_> {
 
 fn binary(op: BinaryOp, left: Formula, right: Formula, span: Span) -> Formula {
     Formula { kind: FormulaKind::Binary(op, Box::new(left), Box::new(right)), span }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Parsed {
+        parse_file(FileId(0), text)
+    }
+
+    #[test]
+    fn long_multibyte_tokens_are_cut_at_character_boundaries() {
+        let text = format!("task {}", "é".repeat(30));
+        // `é` is not ASCII, so the name is a syntax error; its token is cut.
+        let parsed = parse(&text);
+        assert_eq!(parsed.diagnostics.len(), 1);
+        assert!(parsed.diagnostics[0].message.len() < 200);
+    }
+
+    #[test]
+    fn recovery_keeps_the_items_after_a_broken_one() {
+        let parsed = parse("skill a { takes }\nskill b { takes 1 s }\ntask c(\ntask d\n");
+        let names: Vec<String> = parsed
+            .items
+            .iter()
+            .filter_map(|item| match item {
+                Item::Skill(s) => Some(s.name.text.clone()),
+                Item::Task(t) => Some(t.name.text.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(names, ["b", "d"]);
+        assert_eq!(parsed.diagnostics.len(), 2);
+    }
+
+    #[test]
+    fn spans_do_not_cover_trailing_comments() {
+        let parsed = parse("task a // a comment\n\ntask b");
+        let Item::Task(task) = &parsed.items[0] else { panic!("a task") };
+        assert_eq!(task.span, Span::new(FileId(0), 0, 6));
+    }
+
+    #[test]
+    fn escapes_are_resolved() {
+        let parsed = parse(r#"task a "tab\there \u{e9} \"q\"""#);
+        let Item::Task(task) = &parsed.items[0] else { panic!("a task") };
+        assert_eq!(task.description.as_ref().unwrap().value, "tab\there é \"q\"");
+    }
 }
