@@ -70,6 +70,16 @@ fn the_two_scenarios_import_their_fleets() {
 }
 
 #[test]
+fn missions_check_clean_from_any_directory() {
+    let dir = root().join("missions/fleets");
+    let output = dexterc(&["check", "../../missions/industrial_emergency.dx"], &dir);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let absolute = root().join("missions/arctic_protection.dx");
+    let output = dexterc(&["check", absolute.to_str().unwrap()], &dir);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+}
+
+#[test]
 fn all_missions_at_once_share_imported_files() {
     let files = mission_files();
     let mut args = vec!["check", "--format", "json"];
@@ -131,6 +141,7 @@ fn hostile_input_gives_diagnostics_not_panics() {
         .write("deep_not.dx", format!("task a\nmission {{ {} a }}", "not ".repeat(50_000)))
         .write("deep_until.dx", format!("task a\nmission {{ {} a }}", "a until ".repeat(50_000)))
         .write("deep_and.dx", format!("task a\nmission {{ a {} }}", "and a ".repeat(50_000)))
+        .write("deep_implies.dx", format!("task a\nmission {{ a {} }}", "implies a ".repeat(50_000)))
         .write("deep_ltl.dx", format!("task a\nmission {{ ltl \"{}a\" }}", "!".repeat(50_000)))
         .write("wide_ltl.dx", format!("task a\nmission {{ ltl \"a{}\" }}", " & a".repeat(50_000)))
         .write("self.dx", "import \"self.dx\"\ntask a\n")
@@ -148,7 +159,8 @@ fn hostile_input_gives_diagnostics_not_panics() {
         ("comment.dx", "E0001"),
         ("deep_not.dx", "E0002"),
         ("deep_and.dx", "E0002"),
-        ("deep_until.dx", "E0001"),
+        ("deep_until.dx", "E0002"),
+        ("deep_implies.dx", "E0002"),
         ("deep_ltl.dx", "E0603"),
         ("wide_ltl.dx", "E0603"),
     ] {

@@ -211,13 +211,15 @@ fn syntax_error(
     let mut expected = match &error.variant {
         ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
         ErrorVariant::CustomError { message } => {
-            let message = if message.contains("limit") {
-                "this item is too complex to parse".to_string()
+            // pest's call and stack limits: the item is pathological.
+            let span = Span::new(file, item_start, (item_start + 1).min(text.len()));
+            let diagnostic = if message.contains("limit") {
+                Diagnostic::new(Code::TooDeep, span, "this item is too large or too deeply nested to parse", "in this item")
+                    .with_help("split it into smaller items")
             } else {
-                message.clone()
+                Diagnostic::new(Code::Syntax, span, message.clone(), "in this item")
             };
-            let span = Span::new(file, at, (at + 1).min(text.len()));
-            return (Diagnostic::new(Code::Syntax, span, message, "here"), at);
+            return (diagnostic, at);
         }
     };
     if let Some(attempts) = error.parse_attempts() {
@@ -329,6 +331,7 @@ fn rule_words(rule: Rule) -> String {
     }
     let words = match rule {
         Rule::name | Rule::event_word => "a name",
+        Rule::task_name => "a task name",
         Rule::string | Rule::string_content => "a string",
         Rule::number | Rule::quantity => "a number",
         Rule::unit_word => "a unit",
@@ -433,16 +436,23 @@ fn children(pair: P<'_>) -> impl Iterator<Item = P<'_>> {
 /// The end of a pair without the white space and comments pest keeps at
 /// its end when an optional or repeated last part matched nothing.
 fn tight_end(pair: &P<'_>) -> usize {
-    let span = pair.as_span();
-    let end = span.end();
-    match pair.clone().into_inner().last() {
-        Some(last) => {
-            let last_end = tight_end(&last);
-            let only_trivia = skip_trivia(&span.get_input()[..end], last_end) == Ok(end);
-            if only_trivia { last_end } else { end }
-        }
-        None => end,
+    // Walk down the chain of last children (iteratively: chains can be
+    // long), then back up: a pair ends where its last child ends when only
+    // trivia follows that child.
+    let input = pair.as_span().get_input();
+    let mut chain = vec![pair.as_span().end()];
+    let mut current = pair.clone();
+    while let Some(last) = current.clone().into_inner().last() {
+        chain.push(last.as_span().end());
+        current = last;
     }
+    let mut end = chain.pop().unwrap_or(0);
+    while let Some(outer) = chain.pop() {
+        if skip_trivia(&input[..outer], end) != Ok(outer) {
+            end = outer;
+        }
+    }
+    end
 }
 
 fn first(pair: P<'_>) -> P<'_> {
@@ -873,17 +883,6 @@ impl Lower<'_> {
     fn formula(&mut self, pair: P<'_>) -> Formula {
         let span = self.span(&pair);
         match pair.as_rule() {
-            Rule::formula => {
-                let mut inner = children(pair);
-                let left = self.formula(inner.next().expect("left"));
-                match (inner.next(), inner.next()) {
-                    (Some(_op), Some(right)) => {
-                        let right = self.formula(right);
-                        binary(BinaryOp::Implies, left, right, span)
-                    }
-                    _ => left,
-                }
-            }
             Rule::disjunction | Rule::conjunction => {
                 let op = if pair.as_rule() == Rule::disjunction { BinaryOp::Or } else { BinaryOp::And };
                 let mut operands =
@@ -896,17 +895,24 @@ impl Lower<'_> {
                 }
                 acc
             }
-            Rule::binary => {
-                let mut inner = children(pair);
-                let left = self.formula(inner.next().expect("left"));
-                match (inner.next(), inner.next()) {
-                    (Some(op), Some(right)) => {
-                        let op = if op.as_str() == "until" { BinaryOp::Until } else { BinaryOp::Before };
-                        let right = self.formula(right);
-                        binary(op, left, right, span)
+            // Right-associative chains: `a until b until c` is `a until (b until c)`.
+            Rule::formula | Rule::binary => {
+                let mut operands = Vec::new();
+                let mut ops = Vec::new();
+                for part in children(pair) {
+                    match part.as_rule() {
+                        Rule::implies_op => ops.push(BinaryOp::Implies),
+                        Rule::binary_op if part.as_str().starts_with("until") => ops.push(BinaryOp::Until),
+                        Rule::binary_op => ops.push(BinaryOp::Before),
+                        _ => operands.push(self.formula(part)),
                     }
-                    _ => left,
                 }
+                let mut acc = operands.pop().expect("operand");
+                while let (Some(left), Some(op)) = (operands.pop(), ops.pop()) {
+                    let span = left.span.to(acc.span);
+                    acc = binary(op, left, acc, span);
+                }
+                acc
             }
             Rule::unary => {
                 let parts: Vec<_> = children(pair).collect();
