@@ -1,7 +1,6 @@
 //! The mission: goals, reactive rules, priorities (and their cycles),
 //! exclusions and raw LTL, lowered to [`model::Formula`]s.
 
-use std::collections::HashMap;
 
 use super::Checker;
 use super::names::{Kind, duplicate, said_twice};
@@ -70,7 +69,8 @@ impl Checker<'_> {
                         ));
                     }
                     let condition = self.conditions(&rule.condition, &vars);
-                    if let Some(body) = self.formula(&rule.body, &vars) {
+                    let body = self.formula(&rule.body, &vars);
+                    if let (Some(condition), Some(body)) = (condition, body) {
                         out.rules.push(model::Rule {
                             observations: vars.iter().map(|(v, k, _)| (k.clone(), v.clone())).collect(),
                             condition,
@@ -234,62 +234,52 @@ impl Checker<'_> {
     /// One side of a priority.
     fn task_class(&mut self, side: &syntax::PrioritySide) -> Option<TaskClass> {
         let (task, vars) = self.binding_task_ref(&side.task)?;
-        let condition = self.conditions(&side.condition, &vars);
+        let condition = self.conditions(&side.condition, &vars)?;
         Some(TaskClass { task, args: vars.into_iter().map(|(v, ..)| v).collect(), condition })
     }
 
-    /// Reports each cycle of the "served before" relation between task
-    /// classes once, at the priority that closes it.
+    /// Reports each cycle of priorities once. Priority `i` leads to `j`
+    /// when some task instance can be in both `i`'s lower class and `j`'s
+    /// higher class; a cycle of such steps orders some instances before
+    /// themselves. Each strongly connected component is one cycle, reported
+    /// at its last statement.
     fn priority_cycles(&mut self, priorities: &[model::Priority]) {
-        // Classes are equal when their task and their condition (with the
-        // variables renamed to positions) are.
-        let key = |class: &TaskClass| {
-            let mut parts: Vec<String> = class
-                .condition
-                .iter()
-                .map(|c| {
-                    let position = class.args.iter().position(|a| *a == c.var).unwrap_or(usize::MAX);
-                    format!("{position}.{}{:?}{:?}", c.attribute, c.op, c.value)
-                })
-                .collect();
-            parts.sort();
-            (class.task, parts.join("&"))
-        };
-        let mut ids: HashMap<(model::TaskId, String), usize> = HashMap::new();
-        let mut edges: Vec<(usize, usize, usize)> = Vec::new(); // from, to, priority index
-        for (index, priority) in priorities.iter().enumerate() {
-            let next = ids.len();
-            let high = *ids.entry(key(&priority.high)).or_insert(next);
-            let next = ids.len();
-            let low = *ids.entry(key(&priority.low)).or_insert(next);
-            edges.push((high, low, index));
-        }
-        // Adding edges one by one: an edge closes a cycle if its target
-        // already reaches its source.
-        let mut adjacency: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ids.len()];
-        for &(from, to, index) in &edges {
-            if let Some(path) = find_path(&adjacency, to, from) {
-                let tasks = &self.model.tasks;
-                let name = |p: &model::Priority| tasks[p.high.task.0 as usize].name.clone();
-                let message = if path.is_empty() {
-                    format!("instances of `{}` are prioritized over themselves", name(&priorities[index]))
-                } else {
-                    format!("priorities form a cycle through `{}`", name(&priorities[index]))
-                };
-                let mut diagnostic = Diagnostic::new(
-                    Code::PriorityCycle,
-                    priorities[index].span,
-                    message,
-                    "this priority closes the cycle",
-                )
-                .with_help("remove or reverse one of these priorities");
-                for other in path {
-                    diagnostic = diagnostic.with_label(priorities[other].span, "part of the cycle");
+        let mut graph = petgraph::graphmap::DiGraphMap::<usize, ()>::new();
+        for i in 0..priorities.len() {
+            graph.add_node(i);
+            for (j, other) in priorities.iter().enumerate() {
+                if classes_overlap(&priorities[i].low, &other.high) {
+                    graph.add_edge(i, j, ());
                 }
-                self.push(diagnostic);
+            }
+        }
+        let mut components = petgraph::algo::tarjan_scc(&graph);
+        for component in &mut components {
+            component.sort_unstable();
+        }
+        components.sort();
+        for component in components {
+            let Some(&last) = component.last() else { continue };
+            if component.len() == 1 && !graph.contains_edge(last, last) {
                 continue;
             }
-            adjacency[from].push((to, index));
+            let name = self.model.tasks[priorities[last].high.task.0 as usize].name.clone();
+            let message = if component.len() == 1 {
+                format!("this priority orders instances of `{name}` before themselves")
+            } else {
+                format!("{} priorities form a cycle", component.len())
+            };
+            let mut diagnostic =
+                Diagnostic::new(Code::PriorityCycle, priorities[last].span, message, "this priority closes the cycle")
+                    .with_help(if component.len() == 1 {
+                        "make the two sides' conditions exclude each other, e.g. `where f.size == large` over `where g.size == small`"
+                    } else {
+                        "remove or reverse one of these priorities"
+                    });
+            for &other in &component[..component.len() - 1] {
+                diagnostic = diagnostic.with_label(priorities[other].span, "part of the cycle");
+            }
+            self.push(diagnostic);
         }
     }
 
@@ -353,30 +343,53 @@ impl Checker<'_> {
     }
 }
 
-/// A path of edge labels from `from` to `to`, if there is one.
-fn find_path(adjacency: &[Vec<(usize, usize)>], from: usize, to: usize) -> Option<Vec<usize>> {
-    let mut previous: Vec<Option<(usize, usize)>> = vec![None; adjacency.len()];
-    let mut seen = vec![false; adjacency.len()];
-    let mut stack = vec![from];
-    seen[from] = true;
-    while let Some(node) = stack.pop() {
-        if node == to {
-            let mut path = Vec::new();
-            let mut at = to;
-            while let Some((prev, label)) = previous[at] {
-                path.push(label);
-                at = prev;
-            }
-            path.reverse();
-            return Some(path);
-        }
-        for &(next, label) in &adjacency[node] {
-            if !seen[next] {
-                seen[next] = true;
-                previous[next] = Some((node, label));
-                stack.push(next);
-            }
+/// Whether one task instance can belong to both classes: the same task,
+/// and conditions on each argument's attributes that can hold together.
+fn classes_overlap(a: &TaskClass, b: &TaskClass) -> bool {
+    if a.task != b.task {
+        return false;
+    }
+    // Conditions by (argument position, attribute).
+    let mut constraints: Vec<((usize, &str), &model::Condition)> = Vec::new();
+    for class in [a, b] {
+        for condition in &class.condition {
+            let position = class.args.iter().position(|v| *v == condition.var).unwrap_or(usize::MAX);
+            constraints.push(((position, condition.attribute.as_str()), condition));
         }
     }
-    None
+    constraints.sort_by(|x, y| x.0.cmp(&y.0));
+    constraints.chunk_by(|x, y| x.0 == y.0).all(|group| satisfiable(group.iter().map(|(_, c)| *c)))
+}
+
+/// Whether conditions on one attribute can all hold for some value.
+fn satisfiable<'a>(conditions: impl Iterator<Item = &'a model::Condition> + Clone) -> bool {
+    use crate::model::AttributeValue::Number;
+    use crate::syntax::CompareOp::*;
+    let (mut low, mut high) = ((f64::NEG_INFINITY, true), (f64::INFINITY, true)); // (bound, inclusive)
+    for c in conditions.clone() {
+        match (c.op, &c.value) {
+            (Eq, value) => {
+                // Every other condition must accept this value.
+                return conditions.clone().all(|other| holds(other, value));
+            }
+            (Lt | Le, Number(x)) if *x < high.0 || (*x == high.0 && c.op == Lt) => high = (*x, c.op == Le),
+            (Gt | Ge, Number(x)) if *x > low.0 || (*x == low.0 && c.op == Gt) => low = (*x, c.op == Ge),
+            _ => {}
+        }
+    }
+    low.0 < high.0 || (low.0 == high.0 && low.1 && high.1)
+}
+
+fn holds(condition: &model::Condition, value: &model::AttributeValue) -> bool {
+    use crate::model::AttributeValue::Number;
+    use crate::syntax::CompareOp::*;
+    match (condition.op, &condition.value, value) {
+        (Eq, expected, v) => expected == v,
+        (Ne, expected, v) => expected != v,
+        (Lt, Number(x), Number(v)) => v < x,
+        (Le, Number(x), Number(v)) => v <= x,
+        (Gt, Number(x), Number(v)) => v > x,
+        (Ge, Number(x), Number(v)) => v >= x,
+        _ => true,
+    }
 }

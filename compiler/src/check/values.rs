@@ -98,16 +98,24 @@ impl Checker<'_> {
         &mut self,
         comparisons: &[Comparison],
         vars: &[(String, String, Span)],
-    ) -> Vec<Condition> {
+    ) -> Option<Vec<Condition>> {
         let mut out = Vec::new();
+        let mut ok = true;
         for comparison in comparisons {
             let Some((_, kind, _)) = vars.iter().find(|(v, ..)| *v == comparison.var.text) else {
                 self.unbound(&comparison.var, vars);
+                ok = false;
                 continue;
             };
             let Some(feature) = self.feature(kind) else {
                 // Undeclared feature kind: warned where it is observed; its
-                // attributes cannot be checked.
+                // attributes cannot be checked, so the value is kept as written.
+                out.push(Condition {
+                    var: comparison.var.text.clone(),
+                    attribute: comparison.attribute.text.clone(),
+                    op: comparison.op,
+                    value: unchecked_value(&comparison.value),
+                });
                 continue;
             };
             let Some(attribute) =
@@ -126,6 +134,7 @@ impl Checker<'_> {
                     diagnostic = diagnostic.with_label(span, format!("`{kind}` is declared here"));
                 }
                 self.push(diagnostic);
+                ok = false;
                 continue;
             };
             if comparison.op.is_ordering()
@@ -140,18 +149,20 @@ impl Checker<'_> {
                     )
                     .with_help("compare it with `==` or `!=`"),
                 );
+                ok = false;
                 continue;
             }
-            if let Some(value) = self.attribute_value(&attribute.ty, &attribute.name, &comparison.value) {
-                out.push(Condition {
+            match self.attribute_value(&attribute.ty, &attribute.name, &comparison.value) {
+                Some(value) => out.push(Condition {
                     var: comparison.var.text.clone(),
                     attribute: attribute.name.clone(),
                     op: comparison.op,
                     value,
-                });
+                }),
+                None => ok = false,
             }
         }
-        out
+        ok.then_some(out)
     }
 
     pub(super) fn unbound(&mut self, var: &Ident, vars: &[(String, String, Span)]) {
@@ -193,5 +204,18 @@ impl Checker<'_> {
             return None;
         }
         Some((x, y))
+    }
+}
+
+/// A comparison value of an undeclared feature's attribute, as written
+/// (quantities in SI when their unit is known).
+fn unchecked_value(value: &Value) -> AttributeValue {
+    match value {
+        Value::Bool(b, _) => AttributeValue::Bool(*b),
+        Value::Name(name) => AttributeValue::Variant(name.text.clone()),
+        Value::Quantity(q) => {
+            let factor = q.unit.as_ref().and_then(|u| units::lookup(&u.text)).map_or(1.0, |(_, f)| f);
+            AttributeValue::Number(q.value * factor)
+        }
     }
 }
