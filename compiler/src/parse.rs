@@ -26,6 +26,9 @@ pub const MAX_FORMULA_OPERATORS: usize = 1000;
 /// Most pest calls one item may take, against pathological backtracking.
 const CALL_LIMIT: usize = 50_000_000;
 
+const AN_ITEM: &str =
+    "an item (`import`, `world`, `feature`, `skill`, `robot`, `task`, `mission`, `strategy` or `policy`)";
+
 const ITEM_KEYWORDS: &[&str] =
     &["import", "world", "feature", "skill", "robot", "task", "mission", "strategy", "policy"];
 
@@ -79,7 +82,7 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
             Ok(mut pairs) => {
                 let Some(pair) = pairs.next() else { break };
                 let end = pos + pair.as_span().end();
-                let mut lower = Lower { file, offset: pos, diagnostics: &mut parsed.diagnostics };
+                let mut lower = Lower { file, text, offset: pos, diagnostics: &mut parsed.diagnostics };
                 if let Some(item) = lower.item(pair) {
                     parsed.items.push(item);
                 }
@@ -96,6 +99,9 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
                 let Err(error) = detailed else { break };
                 let (diagnostic, error_at) = syntax_error(file, text, pos, &error);
                 parsed.diagnostics.push(diagnostic);
+                if let Some(broken) = broken_item(file, text, pos) {
+                    parsed.items.push(Item::Broken(broken));
+                }
                 pos = resume_point(text, pos, error_at.max(pos));
             }
         }
@@ -112,6 +118,28 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
         );
     }
     parsed
+}
+
+/// The keyword and name of a declaration that failed to parse, read
+/// lexically: `skill fly { takes 1 }` still declares `fly`.
+fn broken_item(file: FileId, text: &str, start: usize) -> Option<BrokenItem> {
+    let word = |at: usize| {
+        let rest = &text[at..];
+        let len = rest.find(|c: char| !(c.is_ascii_alphanumeric() || c == '_')).unwrap_or(rest.len());
+        (len > 0 && !rest.starts_with(|c: char| c.is_ascii_digit())).then(|| &rest[..len])
+    };
+    let written = word(start)?;
+    let keyword = written.to_ascii_lowercase();
+    if !matches!(keyword.as_str(), "world" | "feature" | "skill" | "robot" | "task") {
+        return None;
+    }
+    let name_at = skip_trivia(text, start + written.len()).ok()?;
+    let name = word(name_at)?;
+    if dexter_grammar::RESERVED.contains(&name) {
+        return None;
+    }
+    let span = Span::new(file, name_at, name_at + name.len());
+    Some(BrokenItem { keyword, name: Ident { text: name.to_string(), span } })
 }
 
 /// Skips white space and comments from `pos`; `Err` holds the start of a
@@ -174,7 +202,9 @@ fn too_deep(text: &str) -> Option<usize> {
 
 /// Where to go on after a syntax error at `error_at` in the item that starts
 /// at `item_start`: the first line from the error's own line on, past the
-/// item's start, that starts with an item keyword in its first column.
+/// item's start, that starts with a word in its first column. Items start
+/// there in any formatted file, and bodies are indented; a misspelt keyword
+/// (`mision`) is then reported as such instead of being skipped.
 fn resume_point(text: &str, item_start: usize, error_at: usize) -> usize {
     let error_at = error_at.min(text.len());
     let mut line_start = text[..error_at].rfind('\n').map_or(0, |i| i + 1);
@@ -183,11 +213,7 @@ fn resume_point(text: &str, item_start: usize, error_at: usize) -> usize {
     }
     while line_start < text.len() {
         let line = &text[line_start..];
-        let starts_item = ITEM_KEYWORDS.iter().any(|kw| {
-            line.starts_with(kw)
-                && !line[kw.len()..].starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
-        });
-        if starts_item {
+        if line.starts_with(|c: char| c.is_ascii_alphabetic()) {
             return line_start;
         }
         line_start = line.find('\n').map_or(text.len(), |i| line_start + i + 1);
@@ -214,8 +240,13 @@ fn syntax_error(
             // pest's call and stack limits: the item is pathological.
             let span = Span::new(file, item_start, (item_start + 1).min(text.len()));
             let diagnostic = if message.contains("limit") {
-                Diagnostic::new(Code::TooDeep, span, "this item is too large or too deeply nested to parse", "in this item")
-                    .with_help("split it into smaller items")
+                Diagnostic::new(
+                    Code::TooDeep,
+                    span,
+                    "this item is too large or too deeply nested to parse",
+                    "in this item",
+                )
+                .with_help("split it into smaller items")
             } else {
                 Diagnostic::new(Code::Syntax, span, message.clone(), "in this item")
             };
@@ -262,11 +293,14 @@ fn syntax_error(
         format!("expected {}, found {found_words}", join_or(&expected))
     };
     let label = match expected.as_slice() {
+        [only] if only == AN_ITEM => "expected an item keyword".to_string(),
         [only] => format!("expected {only}"),
         _ => format!("unexpected {found_words}"),
     };
     let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
-    if let Some(help) = syntax_help(&expected, found) {
+    let after_digit =
+        text[..at].trim_end_matches([' ', '\t', '\r', '\n']).ends_with(|c: char| c.is_ascii_digit());
+    if let Some(help) = syntax_help(&expected, found, after_digit) {
         diagnostic = diagnostic.with_help(help);
     }
     (diagnostic, at)
@@ -297,7 +331,7 @@ fn found_at(text: &str, at: usize) -> &str {
 fn expected_words(rules: &[Rule]) -> Vec<String> {
     let item_starts = [Rule::kw_import, Rule::kw_world, Rule::kw_feature, Rule::kw_skill];
     if item_starts.iter().all(|rule| rules.contains(rule)) {
-        return vec!["an item (`import`, `world`, `feature`, `skill`, `robot`, `task`, `mission`, `strategy` or `policy`)".into()];
+        return vec![AN_ITEM.into()];
     }
     let mut words: Vec<String> = Vec::new();
     for &rule in rules {
@@ -337,8 +371,8 @@ fn rule_words(rule: Rule) -> String {
         Rule::unit_word => "a unit",
         Rule::position => "a position like `(3, 4)`",
         Rule::by => "`x`",
-        Rule::item
-        | Rule::import_item
+        Rule::item => AN_ITEM,
+        Rule::import_item
         | Rule::world_item
         | Rule::feature_item
         | Rule::skill_item
@@ -398,9 +432,29 @@ fn rule_words(rule: Rule) -> String {
     words.to_string()
 }
 
-fn syntax_help(expected: &[String], found: &str) -> Option<String> {
+fn syntax_help(expected: &[String], found: &str, after_digit: bool) -> Option<String> {
     if expected.iter().any(|e| e == "a name") && dexter_grammar::RESERVED.contains(&found) {
         return Some(format!("`{found}` is a reserved word and cannot be a name"));
+    }
+    if after_digit && crate::units::lookup(found).is_some() {
+        return Some("write the unit after its number, on the same line, with a space: `4 s`".into());
+    }
+    // A misspelt keyword: the expected words (and, at the start of an item,
+    // the item keywords) are the candidates.
+    if found.starts_with(|c: char| c.is_ascii_alphabetic()) {
+        let mut keywords: Vec<&str> = expected
+            .iter()
+            .filter_map(|e| e.strip_prefix('`')?.strip_suffix('`'))
+            .filter(|w| w.chars().all(|c| c.is_ascii_lowercase()))
+            .collect();
+        if expected.iter().any(|e| e.starts_with("an item")) {
+            keywords.extend(ITEM_KEYWORDS);
+        }
+        if let Some(close) = crate::suggest::closest(&found.to_ascii_lowercase(), keywords.iter().copied())
+            .or_else(|| keywords.iter().copied().find(|k| *k == found.to_ascii_lowercase()))
+        {
+            return Some(format!("did you mean `{close}`?"));
+        }
     }
     if found.starts_with(|c: char| !c.is_ascii() && c.is_alphabetic()) {
         return Some("names use ASCII letters, digits and `_`, and start with a letter or `_`".into());
@@ -423,6 +477,8 @@ fn join_or(words: &[String]) -> String {
 /// guarantees each pair's shape, so a missing child is a bug in this file.
 struct Lower<'d> {
     file: FileId,
+    /// The whole file's text; spans are offsets into it.
+    text: &'d str,
     offset: usize,
     diagnostics: &'d mut Vec<Diagnostic>,
 }
@@ -744,15 +800,13 @@ impl Lower<'_> {
     }
 
     fn mission(&mut self, pair: P<'_>, span: Span) -> Mission {
-        let mut head = Span::new(self.file, span.start, span.start + "mission".len());
+        let head = Span::new(self.file, span.start, span.start + "mission".len());
         let mut mission = Mission { description: None, statements: vec![], head, span };
         for part in children(pair) {
             let part_span = self.span(&part);
             let statement = match part.as_rule() {
                 Rule::string => {
-                    let description = self.string(part);
-                    head = head.to(description.span);
-                    mission.description = Some(description);
+                    mission.description = Some(self.string(part));
                     continue;
                 }
                 // A formula too large to keep leaves a placeholder, so that
@@ -814,7 +868,7 @@ impl Lower<'_> {
             };
             mission.statements.push(statement);
         }
-        mission.head = head;
+        self.one_statement_per_line(&mut mission.statements);
         mission
     }
 
@@ -847,6 +901,68 @@ impl Lower<'_> {
             .with_help("split it into several statements"),
         );
         false
+    }
+
+    /// Statements are not separated by any token, so `eventually explore
+    /// inspect` would silently be two goals. A statement must start on a
+    /// new line; a run of them on one line is reported once, and lone words
+    /// in it that look like misspelt keywords or LTL letters are dropped so
+    /// they are not also reported as unknown tasks.
+    fn one_statement_per_line(&mut self, statements: &mut [Statement]) {
+        let mut index = 1;
+        while index < statements.len() {
+            let previous = statement_span(&statements[index - 1]);
+            let current = statement_span(&statements[index]);
+            if self.text[previous.end..current.start].contains('\n') {
+                index += 1;
+                continue;
+            }
+            let mut run_end = index + 1;
+            while run_end < statements.len() {
+                let (a, b) = (statement_span(&statements[run_end - 1]), statement_span(&statements[run_end]));
+                if self.text[a.end..b.start].contains('\n') {
+                    break;
+                }
+                run_end += 1;
+            }
+            let mut help = None;
+            for statement in &mut statements[index - 1..run_end] {
+                let Statement::Goal(Formula { kind: FormulaKind::Task(task), span }) = statement else {
+                    continue;
+                };
+                if !task.args.is_empty() {
+                    continue;
+                }
+                let word = task.name.text.as_str();
+                let meaning = match word {
+                    "G" => Some("always"),
+                    "F" => Some("eventually"),
+                    "X" => Some("next"),
+                    _ => crate::suggest::closest(word, ["always", "eventually", "next", "never", "not"]),
+                };
+                if let Some(meaning) = meaning {
+                    help.get_or_insert(if word.len() == 1 {
+                        format!("`{word}` is LTL; in words write `{meaning}`, or put LTL in `ltl \"...\"`")
+                    } else {
+                        format!("did you mean `{meaning}`?")
+                    });
+                    *statement = Statement::Goal(Formula { kind: FormulaKind::Bool(true), span: *span });
+                }
+            }
+            let help = help.unwrap_or_else(|| {
+                "join them with `and`, `or`, `implies`, `until` or `before`, or start a new line".into()
+            });
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::Syntax,
+                    Span::new(current.file, current.start, current.start),
+                    "two statements on one line",
+                    "a second statement starts here",
+                )
+                .with_help(help),
+            );
+            index = run_end + 1;
+        }
     }
 
     fn condition(&mut self, pair: P<'_>) -> Vec<Comparison> {
@@ -1012,6 +1128,16 @@ impl Lower<'_> {
             policy.entries.push(lowered);
         }
         policy
+    }
+}
+
+fn statement_span(statement: &Statement) -> Span {
+    match statement {
+        Statement::Goal(formula) => formula.span,
+        Statement::Rule(rule) => rule.span,
+        Statement::Priority(priority) => priority.span,
+        Statement::NeverTogether(_, span) => *span,
+        Statement::RawLtl(text) => text.span,
     }
 }
 

@@ -45,6 +45,16 @@ pub enum Item {
     Mission(Mission),
     Strategy(Strategy),
     Policy(Policy),
+    /// An item with a syntax error whose keyword and name could still be
+    /// read: the name is declared, so its uses are not reported as unknown.
+    Broken(BrokenItem),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct BrokenItem {
+    /// `world`, `feature`, `skill`, `robot` or `task`.
+    pub keyword: String,
+    pub name: Ident,
 }
 
 #[derive(Clone, Debug, PartialEq)]

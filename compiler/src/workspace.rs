@@ -107,6 +107,9 @@ pub struct ParsedFile {
     /// The files this one imports that could be loaded, with the span of
     /// each import's path.
     pub imports: Vec<(FileId, Span)>,
+    /// Whether an import of this file failed: then names it uses may be
+    /// declared in the missing file, and are not reported as unknown.
+    pub failed_import: bool,
 }
 
 /// The loaded files of one check.
@@ -258,12 +261,14 @@ impl Loader<'_> {
         self.ws.diagnostics.extend(parsed.diagnostics);
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut imports = Vec::new();
+        let mut failed_import = false;
         for item in &parsed.items {
             match item {
                 Item::Import(import) => {
                     let target = normalize(&base.join(&import.path.value));
-                    if let Some(imported) = self.import(&target, import.path.span) {
-                        imports.push((imported, import.path.span));
+                    match self.import(&target, import.path.span) {
+                        Some(imported) => imports.push((imported, import.path.span)),
+                        None => failed_import = true,
                     }
                 }
                 // The world's map is read by the runtime; a missing one is
@@ -287,7 +292,7 @@ impl Loader<'_> {
                 _ => {}
             }
         }
-        self.ws.files[id.0 as usize] = ParsedFile { items: parsed.items, imports };
+        self.ws.files[id.0 as usize] = ParsedFile { items: parsed.items, imports, failed_import };
         id
     }
 

@@ -15,6 +15,7 @@ impl Checker<'_> {
     pub(super) fn feature_kind(&mut self, name: &Ident) {
         match self.names.find(name, Kind::Feature) {
             Ok(_) => {}
+            Err(d) if self.names.is_cascade(&d, name) => {}
             Err(d) if d.code == Code::UnknownName => {
                 // One warning per kind: later uses are the same decision.
                 if !self.undeclared_features.insert(name.text.clone()) {

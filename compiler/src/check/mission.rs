@@ -1,7 +1,6 @@
 //! The mission: goals, reactive rules, priorities (and their cycles),
 //! exclusions and raw LTL, lowered to [`model::Formula`]s.
 
-
 use super::Checker;
 use super::names::{Kind, duplicate, said_twice};
 use crate::diagnostic::{Code, Diagnostic};

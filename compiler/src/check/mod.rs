@@ -59,10 +59,9 @@ pub fn check(ws: &Workspace, root: FileId) -> Checked {
     checker.mission(&items);
     checker.strategies(&items);
     checker.policy(&items);
-    checker.unused_skills();
-
     let has_error = checker.diagnostics.iter().any(Diagnostic::is_error)
         || ws.diagnostics.iter().any(|d| d.is_error() && unit[d.primary.span.file.0 as usize]);
+    checker.unused_skills(has_error);
     Checked { model: (!has_error).then_some(checker.model), diagnostics: checker.diagnostics }
 }
 
@@ -111,8 +110,10 @@ impl Checker<'_> {
 
     /// Skills no robot has; only in a unit with a mission, since a library
     /// of skills is allowed to offer more than one fleet uses.
-    fn unused_skills(&mut self) {
-        if self.model.mission.is_none() {
+    fn unused_skills(&mut self, unit_has_errors: bool) {
+        // With errors, a skill may look unused only because the robot that
+        // has it did not parse or check.
+        if self.model.mission.is_none() || unit_has_errors {
             return;
         }
         for (index, skill) in self.model.skills.iter().enumerate() {

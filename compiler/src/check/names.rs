@@ -19,6 +19,16 @@ pub enum Kind {
 }
 
 impl Kind {
+    fn from_keyword(keyword: &str) -> Kind {
+        match keyword {
+            "world" => Kind::World,
+            "feature" => Kind::Feature,
+            "skill" => Kind::Skill,
+            "robot" => Kind::Robot,
+            _ => Kind::Task,
+        }
+    }
+
     pub fn noun(self) -> &'static str {
         match self {
             Kind::World => "world",
@@ -50,6 +60,9 @@ pub struct Names<'w> {
     ws: &'w Workspace,
     /// The first declaration of each name.
     decls: HashMap<&'w str, Decl>,
+    /// Later declarations of the same names (reported as duplicates, but
+    /// still what their own file's uses refer to).
+    again: HashMap<&'w str, Vec<Decl>>,
     /// Per file of the workspace, which files it sees (lazily filled).
     visible: std::cell::RefCell<HashMap<FileId, Vec<bool>>>,
     pub diagnostics: Vec<Diagnostic>,
@@ -57,7 +70,13 @@ pub struct Names<'w> {
 
 impl<'w> Names<'w> {
     pub fn collect(ws: &'w Workspace, unit: &[bool]) -> Self {
-        let mut names = Names { ws, decls: HashMap::new(), visible: Default::default(), diagnostics: vec![] };
+        let mut names = Names {
+            ws,
+            decls: HashMap::new(),
+            again: HashMap::new(),
+            visible: Default::default(),
+            diagnostics: vec![],
+        };
         for (index, file) in ws.files.iter().enumerate() {
             if !unit[index] {
                 continue;
@@ -69,6 +88,7 @@ impl<'w> Names<'w> {
                     Item::Skill(s) => (Kind::Skill, &s.name),
                     Item::Robot(r) => (Kind::Robot, &r.name),
                     Item::Task(t) => (Kind::Task, &t.name),
+                    Item::Broken(b) => (Kind::from_keyword(&b.keyword), &b.name),
                     _ => continue,
                 };
                 names.declare(kind, name);
@@ -80,9 +100,13 @@ impl<'w> Names<'w> {
     fn declare(&mut self, kind: Kind, name: &'w Ident) {
         match self.decls.get(name.text.as_str()) {
             Some(first) => {
-                let diagnostic =
-                    duplicate(name, first.span, &format!("{} `{}`", first.kind.noun(), name.text));
-                self.diagnostics.push(diagnostic);
+                let what = if first.kind == kind {
+                    format!("{} `{}`", kind.noun(), name.text)
+                } else {
+                    format!("`{}` (as {} and as {})", name.text, first.kind.article(), kind.article())
+                };
+                self.diagnostics.push(duplicate(name, first.span, &what));
+                self.again.entry(&name.text).or_default().push(Decl { kind, span: name.span });
             }
             None => {
                 self.decls.insert(&name.text, Decl { kind, span: name.span });
@@ -122,10 +146,21 @@ impl<'w> Names<'w> {
         match self.find(name, kind) {
             Ok(decl) => Some(decl),
             Err(diagnostic) => {
-                diagnostics.push(diagnostic);
+                if !self.is_cascade(&diagnostic, name) {
+                    diagnostics.push(diagnostic);
+                }
                 None
             }
         }
+    }
+
+    /// Whether a failed lookup only follows from an earlier mistake: a
+    /// reserved word (the parser reported it) or an unknown name in a file
+    /// whose import failed (the missing file may declare it).
+    pub fn is_cascade(&self, diagnostic: &Diagnostic, name: &Ident) -> bool {
+        let unknown = matches!(diagnostic.code, Code::UnknownName | Code::UndefinedTask);
+        dexter_grammar::RESERVED.contains(&name.text.as_str())
+            || (unknown && self.ws.files[name.span.file.0 as usize].failed_import)
     }
 
     /// Like [`Names::lookup`], but gives the diagnostic back to the caller.
@@ -149,6 +184,13 @@ impl<'w> Names<'w> {
             };
             return Err(diagnostic);
         };
+        // A duplicate visible from here is what this file means.
+        let decl = if self.sees(name.span.file, decl.span.file) {
+            decl
+        } else {
+            let again = self.again.get(name.text.as_str()).into_iter().flatten();
+            again.copied().find(|d| self.sees(name.span.file, d.span.file)).unwrap_or(decl)
+        };
         if decl.kind != kind {
             return Err(Diagnostic::new(
                 Code::WrongKind,
@@ -162,6 +204,15 @@ impl<'w> Names<'w> {
             let from = self.ws.sources.path(name.span.file);
             let to = self.ws.sources.path(decl.span.file);
             let import = relative_path(from.parent().unwrap_or(Path::new("")), to);
+            // Importing a file that imports this one would be a cycle.
+            let help = if self.sees(decl.span.file, name.span.file) {
+                format!(
+                    "`{}` imports this file; move the declaration here, or into a file both import",
+                    to.display()
+                )
+            } else {
+                format!("add `import \"{}\"` to this file", import.display())
+            };
             return Err(Diagnostic::new(
                 Code::NotImported,
                 name.span,
@@ -169,7 +220,7 @@ impl<'w> Names<'w> {
                 "not imported here",
             )
             .with_label(decl.span, "declared here")
-            .with_help(format!("add `import \"{}\"` to this file", import.display())));
+            .with_help(help));
         }
         Ok(decl)
     }
