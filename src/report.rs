@@ -6,8 +6,11 @@
 use std::fmt;
 
 use dexter_compiler::diagnostic::{Diagnostic, Label, Severity};
-use dexter_compiler::source::{SourceMap, Span};
-use miette::{GraphicalReportHandler, GraphicalTheme, LabeledSpan, NamedSource, SourceCode};
+use dexter_compiler::source::{SourceFile, SourceMap, Span};
+use miette::{
+    GraphicalReportHandler, GraphicalTheme, LabeledSpan, MietteError, MietteSpanContents, SourceCode,
+    SourceSpan, SpanContents,
+};
 use serde::Serialize;
 
 /// Renders each diagnostic as miette draws it, sources and labels included.
@@ -26,19 +29,19 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], colour: bool) -> 
 
 /// One diagnostic as miette sees it. Labels in other files than the primary
 /// one become related reports, since a miette report has one source.
-struct Report {
+struct Report<'s> {
     code: &'static str,
     /// `None` for a related report, shown as a note.
     severity: Option<Severity>,
     message: String,
     help: Option<String>,
     labels: Vec<(Span, String, bool)>,
-    source: NamedSource<String>,
-    related: Vec<Report>,
+    source: Window<'s>,
+    related: Vec<Report<'s>>,
 }
 
-impl Report {
-    fn new(sources: &SourceMap, diagnostic: &Diagnostic) -> Self {
+impl<'s> Report<'s> {
+    fn new(sources: &'s SourceMap, diagnostic: &Diagnostic) -> Self {
         let file = diagnostic.primary.span.file;
         let (here, elsewhere): (Vec<&Label>, Vec<&Label>) =
             diagnostic.secondary.iter().partition(|label| label.span.file == file);
@@ -52,7 +55,7 @@ impl Report {
                 message: label.message.clone(),
                 help: None,
                 labels: vec![(label.span, label.message.clone(), true)],
-                source: named_source(sources, label.span),
+                source: Window(sources.get(label.span.file)),
                 related: vec![],
             })
             .collect();
@@ -62,32 +65,58 @@ impl Report {
             message: diagnostic.message.clone(),
             help: diagnostic.help.clone(),
             labels,
-            source: named_source(sources, diagnostic.primary.span),
+            source: Window(sources.get(diagnostic.primary.span.file)),
             related,
         }
     }
 }
 
-fn named_source(sources: &SourceMap, span: Span) -> NamedSource<String> {
-    let file = sources.get(span.file);
-    NamedSource::new(file.path.display().to_string(), file.text.clone()).with_language("dx")
+/// A source file as miette reads it: only the lines around a span, found
+/// through the file's line index, so that rendering many diagnostics of a
+/// large file stays linear (miette's own reading scans from the start).
+struct Window<'s>(&'s SourceFile);
+
+impl SourceCode for Window<'_> {
+    fn read_span<'a>(
+        &'a self,
+        span: &SourceSpan,
+        context_lines_before: usize,
+        context_lines_after: usize,
+    ) -> Result<Box<dyn SpanContents<'a> + 'a>, MietteError> {
+        let file = self.0;
+        let first_line = file.line_index(span.offset()).saturating_sub(context_lines_before);
+        let last_line = file.line_index(span.offset() + span.len());
+        let start = file.line_start(first_line);
+        let end = file.line_start(last_line + context_lines_after + 1);
+        let window = &file.text.as_bytes()[start..end];
+        let local = SourceSpan::new((span.offset() - start).into(), span.len());
+        let contents = window.read_span(&local, context_lines_before, context_lines_after)?;
+        Ok(Box::new(MietteSpanContents::new_named(
+            file.path.display().to_string(),
+            contents.data(),
+            SourceSpan::new((contents.span().offset() + start).into(), contents.span().len()),
+            contents.line() + first_line,
+            contents.column(),
+            contents.line_count(),
+        )))
+    }
 }
 
-impl fmt::Debug for Report {
+impl fmt::Debug for Report<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.message)
     }
 }
 
-impl fmt::Display for Report {
+impl fmt::Display for Report<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.message)
     }
 }
 
-impl std::error::Error for Report {}
+impl std::error::Error for Report<'_> {}
 
-impl miette::Diagnostic for Report {
+impl miette::Diagnostic for Report<'_> {
     fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
         (!self.code.is_empty()).then(|| Box::new(self.code) as Box<dyn fmt::Display>)
     }

@@ -45,20 +45,8 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
     });
 
     let mut parsed = Parsed::default();
-    if let Some(offset) = too_deep(text) {
-        parsed.diagnostics.push(
-            Diagnostic::new(
-                Code::TooDeep,
-                Span::new(file, offset, offset + 1),
-                format!("nesting deeper than {MAX_NESTING} levels"),
-                "this bracket is one level too deep",
-            )
-            .with_help("split the formula into several statements"),
-        );
-        return parsed;
-    }
-
     let mut pos = 0;
+    let mut retried = 0;
     loop {
         pos = match skip_trivia(text, pos) {
             Ok(pos) => pos,
@@ -78,31 +66,55 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
         if pos >= text.len() {
             break;
         }
-        match DexterParser::parse(Rule::item, &text[pos..]) {
+        // Each item is parsed on its own slice, up to the next line that
+        // starts with a word in its first column, so that work (pest's
+        // error positions among it) stays linear in the file. An item that
+        // really goes on past that line is parsed again on the whole rest.
+        let bound = next_item_line(text, pos);
+        if let Some(offset) = too_deep(&text[pos..bound]) {
+            parsed.diagnostics.push(too_deep_diagnostic(file, pos + offset));
+            pos = bound;
+            continue;
+        }
+        let mut end = bound;
+        let mut result = DexterParser::parse(Rule::item, &text[pos..end]);
+        // Only an item that ran into the end of its slice may go on past
+        // it; retries of the whole rest are capped so that a file of such
+        // items still parses in linear time.
+        let ran_off = result.as_ref().err().is_some_and(|e| error_offset(e) + pos >= end);
+        if ran_off && bound < text.len() && retried + (text.len() - pos) <= 4 * text.len() {
+            retried += text.len() - pos;
+            if too_deep(&text[pos..]).is_none() {
+                if let Ok(pairs) = DexterParser::parse(Rule::item, &text[pos..]) {
+                    (result, end) = (Ok(pairs), text.len());
+                }
+            }
+        }
+        match result {
             Ok(mut pairs) => {
                 let Some(pair) = pairs.next() else { break };
-                let end = pos + pair.as_span().end();
+                let item_end = pos + pair.as_span().end();
                 let mut lower = Lower { file, text, offset: pos, diagnostics: &mut parsed.diagnostics };
                 if let Some(item) = lower.item(pair) {
                     parsed.items.push(item);
                 }
                 // A zero-length item cannot happen (every item starts with a
                 // keyword), but never loop forever on one.
-                pos = end.max(pos + 1);
+                pos = item_end.max(pos + 1);
             }
             Err(_) => {
                 // Pest's detailed error tracking halves its speed, so it is
                 // only switched on to parse a broken item a second time.
                 dexter_grammar::pest::set_error_detail(true);
-                let detailed = DexterParser::parse(Rule::item, &text[pos..]);
+                let detailed = DexterParser::parse(Rule::item, &text[pos..end]);
                 dexter_grammar::pest::set_error_detail(false);
                 let Err(error) = detailed else { break };
-                let (diagnostic, error_at) = syntax_error(file, text, pos, &error);
+                let (diagnostic, error_at) = syntax_error(file, text, pos, end, &error);
                 parsed.diagnostics.push(diagnostic);
                 if let Some(broken) = broken_item(file, text, pos) {
                     parsed.items.push(Item::Broken(broken));
                 }
-                pos = resume_point(text, pos, error_at.max(pos));
+                pos = resume_point(text, pos, error_at.max(pos)).max(pos + 1);
             }
         }
     }
@@ -163,6 +175,72 @@ fn skip_trivia(text: &str, mut pos: usize) -> Result<usize, usize> {
             return Ok(pos);
         }
     }
+}
+
+fn too_deep_diagnostic(file: FileId, offset: usize) -> Diagnostic {
+    Diagnostic::new(
+        Code::TooDeep,
+        Span::new(file, offset, offset + 1),
+        format!("nesting deeper than {MAX_NESTING} levels"),
+        "this bracket is one level too deep",
+    )
+    .with_help("split the formula into several statements")
+}
+
+fn error_offset(error: &dexter_grammar::pest::error::Error<Rule>) -> usize {
+    match error.location {
+        InputLocation::Pos(p) => p,
+        InputLocation::Span((s, _)) => s,
+    }
+}
+
+/// The start of the first line after the one holding `pos` that starts
+/// with an ASCII letter in its first column, or the end of the text.
+fn next_item_line(text: &str, pos: usize) -> usize {
+    let mut line_start = text[pos..].find('\n').map_or(text.len(), |i| pos + i + 1);
+    while line_start < text.len() && !text[line_start..].starts_with(|c: char| c.is_ascii_alphabetic()) {
+        line_start = text[line_start..].find('\n').map_or(text.len(), |i| line_start + i + 1);
+    }
+    line_start
+}
+
+/// An opening delimiter in `item` (which starts at `base`) that is never
+/// closed: a string's quote, or the innermost unclosed bracket.
+fn unclosed(item: &str, base: usize) -> Option<(usize, char)> {
+    let bytes = item.as_bytes();
+    let mut open: Vec<(usize, char)> = Vec::new();
+    let mut i = 0;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'"' => {
+                let start = i;
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+                if i >= bytes.len() {
+                    return Some((base + start, '"'));
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'*') => match item[i + 2..].find("*/") {
+                Some(j) => i += j + 3,
+                None => return Some((base + i, '*')),
+            },
+            b'{' => open.push((base + i, '{')),
+            b'(' => open.push((base + i, '(')),
+            b'}' | b')' => {
+                open.pop();
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    open.pop()
 }
 
 /// The offset of the first bracket nested deeper than [`MAX_NESTING`],
@@ -227,13 +305,10 @@ fn syntax_error(
     file: FileId,
     text: &str,
     item_start: usize,
+    item_end: usize,
     error: &dexter_grammar::pest::error::Error<Rule>,
 ) -> (Diagnostic, usize) {
-    let mut at = item_start
-        + match error.location {
-            InputLocation::Pos(p) => p,
-            InputLocation::Span((s, _)) => s,
-        };
+    let mut at = item_start + error_offset(error);
     let mut expected = match &error.variant {
         ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
         ErrorVariant::CustomError { message } => {
@@ -298,10 +373,45 @@ fn syntax_error(
         _ => format!("unexpected {found_words}"),
     };
     let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
+    // Ran off the end of the item: point at what was left open.
+    if at >= item_end {
+        match unclosed(&text[item_start..at.min(text.len())], item_start) {
+            Some((quote, '"')) => {
+                let diagnostic = Diagnostic::new(
+                    Code::Syntax,
+                    Span::new(file, quote, quote + 1),
+                    "unterminated string",
+                    "this string is never closed",
+                )
+                .with_help("close it with `\"`");
+                return (diagnostic, at);
+            }
+            Some((start, '*')) => {
+                let diagnostic = Diagnostic::new(
+                    Code::Syntax,
+                    Span::new(file, start, start + 2),
+                    "unterminated block comment",
+                    "this comment is never closed",
+                )
+                .with_help("close it with `*/`");
+                return (diagnostic, at);
+            }
+            Some((bracket, open)) => {
+                let close = if open == '{' { '}' } else { ')' };
+                diagnostic = diagnostic
+                    .with_label(
+                        Span::new(file, bracket, bracket + 1),
+                        format!("this `{open}` is never closed"),
+                    )
+                    .with_help(format!("close it with `{close}`"));
+            }
+            None => {}
+        }
+    }
     let after_digit =
         text[..at].trim_end_matches([' ', '\t', '\r', '\n']).ends_with(|c: char| c.is_ascii_digit());
     if let Some(help) = syntax_help(&expected, found, after_digit) {
-        diagnostic = diagnostic.with_help(help);
+        diagnostic.help = Some(help);
     }
     (diagnostic, at)
 }

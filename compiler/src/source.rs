@@ -54,14 +54,33 @@ pub struct SourceFile {
 
 impl SourceFile {
     pub fn new(path: PathBuf, text: String) -> Self {
-        let line_starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        // Lines end at `\n`, `\r\n` or a lone `\r`, as editors count them.
+        let bytes = text.as_bytes();
+        let mut line_starts = vec![0];
+        for (i, &b) in bytes.iter().enumerate() {
+            if b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n')) {
+                line_starts.push(i + 1);
+            }
+        }
         SourceFile { path, text, line_starts }
+    }
+
+    /// The 0-based line holding a byte offset (clamped to the text).
+    pub fn line_index(&self, offset: usize) -> usize {
+        let offset = offset.min(self.text.len());
+        self.line_starts.partition_point(|&start| start <= offset) - 1
+    }
+
+    /// The byte offset where a 0-based line starts; past the last line,
+    /// the end of the text.
+    pub fn line_start(&self, line: usize) -> usize {
+        self.line_starts.get(line).copied().unwrap_or(self.text.len())
     }
 
     /// The 1-based line and column of a byte offset (clamped to the text).
     pub fn line_column(&self, offset: usize) -> LineColumn {
         let offset = offset.min(self.text.len());
-        let line = self.line_starts.partition_point(|&start| start <= offset) - 1;
+        let line = self.line_index(offset);
         let line_start = self.line_starts[line];
         let column = match self.text.get(line_start..offset) {
             Some(prefix) => prefix.chars().count(),
@@ -117,5 +136,19 @@ mod tests {
         assert_eq!(file.line_column(5), LineColumn { line: 2, column: 2 });
         assert_eq!(file.line_column(7), LineColumn { line: 3, column: 1 });
         assert_eq!(file.line_column(99), LineColumn { line: 3, column: 1 });
+    }
+
+    #[test]
+    fn lone_carriage_returns_end_lines() {
+        let file = SourceFile::new("a.dx".into(), "a\rb\r\nc".into());
+        assert_eq!(file.line_column(2), LineColumn { line: 2, column: 1 });
+        assert_eq!(file.line_column(5), LineColumn { line: 3, column: 1 });
+    }
+
+    #[test]
+    fn lone_carriage_returns_end_lines() {
+        let file = SourceFile::new("a.dx".into(), "a\rb\r\nc".into());
+        assert_eq!(file.line_column(2), LineColumn { line: 2, column: 1 });
+        assert_eq!(file.line_column(5), LineColumn { line: 3, column: 1 });
     }
 }

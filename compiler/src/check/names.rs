@@ -63,6 +63,10 @@ pub struct Names<'w> {
     /// Later declarations of the same names (reported as duplicates, but
     /// still what their own file's uses refer to).
     again: HashMap<&'w str, Vec<Decl>>,
+    /// How many more "did you mean" searches this unit may run; each
+    /// compares against every visible name, so a file of thousands of
+    /// unknown names must not take quadratic time.
+    suggestions_left: std::cell::Cell<usize>,
     /// Per file of the workspace, which files it sees (lazily filled).
     visible: std::cell::RefCell<HashMap<FileId, Vec<bool>>>,
     pub diagnostics: Vec<Diagnostic>,
@@ -74,6 +78,7 @@ impl<'w> Names<'w> {
             ws,
             decls: HashMap::new(),
             again: HashMap::new(),
+            suggestions_left: std::cell::Cell::new(200),
             visible: Default::default(),
             diagnostics: vec![],
         };
@@ -174,7 +179,9 @@ impl<'w> Names<'w> {
                 format!("unknown {} `{}`", kind.noun(), name.text)
             };
             let mut diagnostic = Diagnostic::new(code, name.span, message, format!("not {}", kind.article()));
-            let candidates = self.visible_names(kind, name.span.file);
+            let left = self.suggestions_left.get();
+            self.suggestions_left.set(left.saturating_sub(1));
+            let candidates = if left > 0 { self.visible_names(kind, name.span.file) } else { Vec::new() };
             diagnostic = match crate::suggest::closest(&name.text, candidates.iter().copied()) {
                 Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
                 None if kind == Kind::Task => {
