@@ -84,10 +84,10 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
         let ran_off = result.as_ref().err().is_some_and(|e| error_offset(e) + pos >= end);
         if ran_off && bound < text.len() && retried + (text.len() - pos) <= 4 * text.len() {
             retried += text.len() - pos;
-            if too_deep(&text[pos..]).is_none() {
-                if let Ok(pairs) = DexterParser::parse(Rule::item, &text[pos..]) {
-                    (result, end) = (Ok(pairs), text.len());
-                }
+            if too_deep(&text[pos..]).is_none()
+                && let Ok(pairs) = DexterParser::parse(Rule::item, &text[pos..])
+            {
+                (result, end) = (Ok(pairs), text.len());
             }
         }
         match result {

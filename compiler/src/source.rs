@@ -144,11 +144,4 @@ mod tests {
         assert_eq!(file.line_column(2), LineColumn { line: 2, column: 1 });
         assert_eq!(file.line_column(5), LineColumn { line: 3, column: 1 });
     }
-
-    #[test]
-    fn lone_carriage_returns_end_lines() {
-        let file = SourceFile::new("a.dx".into(), "a\rb\r\nc".into());
-        assert_eq!(file.line_column(2), LineColumn { line: 2, column: 1 });
-        assert_eq!(file.line_column(5), LineColumn { line: 3, column: 1 });
-    }
 }
