@@ -66,7 +66,7 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
     }
     match format {
         Format::Json => {
-            let document = report::json(sources, &outcome.diagnostics);
+            let document = report::json(sources, &outcome.diagnostics, &outcome.unreadable);
             let mut stdout = std::io::stdout().lock();
             let written =
                 serde_json::to_writer_pretty(&mut stdout, &document).is_ok() && writeln!(stdout).is_ok();
@@ -79,7 +79,8 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
                 std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
             let mut stderr = std::io::stderr().lock();
             let _ = write!(stderr, "{}", report::render(sources, &outcome.diagnostics, colour));
-            let _ = writeln!(stderr, "{}", report::summary(&outcome.diagnostics, sources.len()));
+            let summary = report::summary(&outcome.diagnostics, sources.len(), outcome.unreadable.len());
+            let _ = writeln!(stderr, "{summary}");
         }
     }
     if !outcome.unreadable.is_empty() {

@@ -7,6 +7,7 @@ use std::fmt;
 
 use dexter_compiler::diagnostic::{Diagnostic, Label, Severity};
 use dexter_compiler::source::{SourceFile, SourceMap, Span};
+use dexter_compiler::workspace::RootError;
 use miette::{
     GraphicalReportHandler, GraphicalTheme, LabeledSpan, MietteError, MietteSpanContents, SourceCode,
     SourceSpan, SpanContents,
@@ -160,8 +161,16 @@ impl miette::Diagnostic for Report<'_> {
 pub struct JsonDocument {
     pub version: u32,
     pub files: Vec<String>,
+    /// Files named on the command line that could not be read at all.
+    pub unreadable: Vec<JsonUnreadable>,
     pub summary: JsonSummary,
     pub diagnostics: Vec<JsonDiagnostic>,
+}
+
+#[derive(Serialize)]
+pub struct JsonUnreadable {
+    pub file: String,
+    pub reason: String,
 }
 
 #[derive(Serialize)]
@@ -221,7 +230,7 @@ fn location(sources: &SourceMap, span: Span) -> JsonLocation {
     }
 }
 
-pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> JsonDocument {
+pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic], unreadable: &[RootError]) -> JsonDocument {
     let files = (0..sources.len())
         .map(|i| sources.path(dexter_compiler::source::FileId(i as u32)).display().to_string())
         .collect();
@@ -229,6 +238,10 @@ pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> JsonDocument {
     JsonDocument {
         version: 1,
         files,
+        unreadable: unreadable
+            .iter()
+            .map(|u| JsonUnreadable { file: u.path.display().to_string(), reason: u.reason.clone() })
+            .collect(),
         summary: JsonSummary { errors, warnings: diagnostics.len() - errors },
         diagnostics: diagnostics
             .iter()
@@ -249,14 +262,18 @@ pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> JsonDocument {
     }
 }
 
-/// "2 errors, 1 warning"
-pub fn summary(diagnostics: &[Diagnostic], files: usize) -> String {
+/// "checked 3 files: 2 errors, 1 warning"
+pub fn summary(diagnostics: &[Diagnostic], files: usize, unreadable: usize) -> String {
     let errors = diagnostics.iter().filter(|d| d.is_error()).count();
     let warnings = diagnostics.len() - errors;
     let plural = |n: usize, word: &str| format!("{n} {word}{}", if n == 1 { "" } else { "s" });
     let checked = plural(files, "file");
-    match (errors, warnings) {
+    let mut line = match (errors, warnings) {
         (0, 0) => format!("checked {checked}: no problems"),
         _ => format!("checked {checked}: {}, {}", plural(errors, "error"), plural(warnings, "warning")),
+    };
+    if unreadable > 0 {
+        line.push_str(&format!("; {} could not be read", plural(unreadable, "file")));
     }
+    line
 }

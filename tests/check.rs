@@ -161,8 +161,8 @@ fn hostile_input_gives_diagnostics_not_panics() {
         ("deep_and.dx", "E0002"),
         ("deep_until.dx", "E0002"),
         ("deep_implies.dx", "E0002"),
-        ("deep_ltl.dx", "E0603"),
-        ("wide_ltl.dx", "E0603"),
+        ("deep_ltl.dx", "E0002"),
+        ("wide_ltl.dx", "E0002"),
     ] {
         let output = scratch.check(file);
         assert_rejected(&output, code);

@@ -160,7 +160,9 @@ codes! {
     StartCount = "E0504", Error, "start positions do not match the count",
         "A robot type lists either one start position, shared by all its robots, or exactly one per robot.";
     MissingEntry = "E0505", Error, "required entry missing",
-        "A declaration lacks an entry it needs: a world its `area`, a skill its duration (`takes`), a robot how it moves (`flies at` or `drives at`).";
+        "A declaration lacks an entry it needs: a world its `area`, a skill its duration (`takes`), a robot how it moves (`flies at` or `drives at`), a strategy its subtasks.";
+    NoKnownInstance = "E0506", Error, "no known instance of a feature kind",
+        "A subtask targets a feature kind by name (`at rescue_station`), which means an instance the world lists, but the world lists none. Write `at nearest <kind>` for an instance found during the mission, or list one in the world.";
     PriorityCycle = "E0601", Error, "priority cycle",
         "`prioritize` statements order task classes in a circle (A over B, B over A), so no order satisfies them all.";
     EmptyMission = "E0602", Error, "empty mission",

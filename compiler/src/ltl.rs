@@ -17,6 +17,18 @@ const MAX_TOKENS: usize = 4000;
 pub struct LtlError {
     pub offset: usize,
     pub message: String,
+    /// Over the size or nesting limits, rather than malformed.
+    pub too_large: bool,
+}
+
+impl LtlError {
+    fn syntax(offset: usize, message: String) -> Self {
+        LtlError { offset, message, too_large: false }
+    }
+
+    fn too_large(offset: usize, message: String) -> Self {
+        LtlError { offset, message, too_large: true }
+    }
 }
 
 /// Parses `text`; `atom` turns a proposition name at a byte offset into a
@@ -24,16 +36,14 @@ pub struct LtlError {
 pub fn parse(text: &str, atom: &mut dyn FnMut(&str, usize) -> Formula) -> Result<Formula, LtlError> {
     let tokens = lex(text)?;
     if tokens.len() > MAX_TOKENS {
-        return Err(LtlError {
-            offset: 0,
-            message: format!("formula of {} tokens; the limit is {MAX_TOKENS}", tokens.len()),
-        });
+        let message = format!("formula of {} tokens; the limit is {MAX_TOKENS}", tokens.len());
+        return Err(LtlError::too_large(0, message));
     }
     let mut parser = Parser { tokens, pos: 0, depth: 0, end: text.len(), atom };
     let formula = parser.equiv()?;
     match parser.tokens.get(parser.pos) {
         None => Ok(formula),
-        Some(&(offset, ref token)) => Err(LtlError { offset, message: format!("unexpected `{token}`") }),
+        Some(&(offset, ref token)) => Err(LtlError::syntax(offset, format!("unexpected `{token}`"))),
     }
 }
 
@@ -58,7 +68,7 @@ fn lex(text: &str) -> Result<Vec<(usize, String)>, LtlError> {
             let symbol = ["<->", "->", "&&", "||", "[]", "<>", "!", "&", "|", "(", ")"]
                 .into_iter()
                 .find(|s| rest.starts_with(s))
-                .ok_or_else(|| LtlError { offset: i, message: format!("unexpected character `{c}`") })?;
+                .ok_or_else(|| LtlError::syntax(i, format!("unexpected character `{c}`")))?;
             tokens.push((i, symbol.to_string()));
             for _ in 0..symbol.len() {
                 chars.next();
@@ -163,7 +173,7 @@ impl Parser<'_> {
     fn primary(&mut self) -> Result<Formula, LtlError> {
         let offset = self.offset();
         let Some(token) = self.peek().map(str::to_string) else {
-            return Err(LtlError { offset, message: "expected a formula, found the end".into() });
+            return Err(LtlError::syntax(offset, "expected a formula, found the end".into()));
         };
         self.pos += 1;
         match token.as_str() {
@@ -172,21 +182,21 @@ impl Parser<'_> {
             "(" => {
                 let inner = self.nested(Self::equiv)?;
                 if !self.eat(")") {
-                    return Err(LtlError { offset: self.offset(), message: "expected `)`".into() });
+                    return Err(LtlError::syntax(self.offset(), "expected `)`".into()));
                 }
                 Ok(inner)
             }
             name if name.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_') => {
                 Ok((self.atom)(name, offset))
             }
-            other => Err(LtlError { offset, message: format!("expected a formula, found `{other}`") }),
+            other => Err(LtlError::syntax(offset, format!("expected a formula, found `{other}`"))),
         }
     }
 
     fn nested(&mut self, rule: fn(&mut Self) -> Result<Formula, LtlError>) -> Result<Formula, LtlError> {
         self.depth += 1;
         if self.depth > MAX_NESTING * 4 {
-            return Err(LtlError { offset: self.offset(), message: "formula nested too deeply".into() });
+            return Err(LtlError::too_large(self.offset(), "formula nested too deeply".into()));
         }
         let result = rule(self);
         self.depth -= 1;

@@ -361,7 +361,13 @@ fn syntax_error(
     }
     let found = found_at(text, at);
     let span = Span::new(file, at, at + found.len().max(if at < text.len() { 1 } else { 0 }));
-    let found_words = if found.is_empty() { "the end of the file".to_string() } else { format!("`{found}`") };
+    let found_words = if found.is_empty() {
+        "the end of the file".to_string()
+    } else if found.chars().any(char::is_control) {
+        format!("`{}`", found.escape_default())
+    } else {
+        format!("`{found}`")
+    };
     let message = if expected.is_empty() {
         format!("unexpected {found_words}")
     } else {
@@ -687,11 +693,13 @@ impl Lower<'_> {
                 Some('t') => (Some('\t'), 1),
                 Some('r') => (Some('\r'), 1),
                 Some('0') => (Some('\0'), 1),
-                Some('u') if rest.starts_with("u{") => {
-                    let close = rest.find('}').unwrap_or(rest.len());
-                    let code = u32::from_str_radix(&rest[2..close.max(2)], 16).ok();
-                    (code.and_then(char::from_u32), (close + 1).min(rest.len()))
-                }
+                Some('u') if rest.starts_with("u{") => match rest.find('}') {
+                    Some(close) => {
+                        let code = u32::from_str_radix(&rest[2..close], 16).ok();
+                        (code.and_then(char::from_u32), close + 1)
+                    }
+                    None => (None, 1),
+                },
                 Some(other) => (None, other.len_utf8()),
                 None => (None, 0),
             };
@@ -718,13 +726,12 @@ impl Lower<'_> {
         let value: f64 = pair.as_str().parse().unwrap_or(f64::INFINITY);
         if !value.is_finite() {
             let span = self.span(&pair);
-            self.diagnostics.push(Diagnostic::new(
-                Code::Syntax,
-                span,
-                "number too large",
-                "this number does not fit",
-            ));
-            return 0.0;
+            self.diagnostics.push(
+                Diagnostic::new(Code::Syntax, span, "number too large", "this number does not fit")
+                    .with_help("write a number of at most 300 digits"),
+            );
+            // A harmless stand-in, so that no check reports this number again.
+            return 1.0;
         }
         value
     }

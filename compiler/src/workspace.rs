@@ -25,11 +25,23 @@ pub trait FileSystem {
     }
 }
 
+/// The largest `.dx` file the compiler reads.
+pub const MAX_FILE_SIZE: u64 = 64 << 20;
+
 /// The real file system.
 pub struct DiskFileSystem;
 
 impl FileSystem for DiskFileSystem {
     fn read(&self, path: &Path) -> io::Result<Vec<u8>> {
+        // Devices and pipes (`/dev/zero`) never end; huge files are no
+        // missions. Both are refused before reading.
+        let metadata = std::fs::metadata(path)?;
+        if !metadata.is_file() {
+            return Err(io::Error::other("not a regular file"));
+        }
+        if metadata.len() > MAX_FILE_SIZE {
+            return Err(io::Error::other(format!("larger than {} MiB", MAX_FILE_SIZE >> 20)));
+        }
         std::fs::read(path)
     }
 

@@ -81,7 +81,14 @@ impl Checker<'_> {
         if self.has_unit(q, what) {
             return None;
         }
-        if q.value < 1.0 || q.value.fract() != 0.0 || q.value > u32::MAX as f64 {
+        if q.value > u32::MAX as f64 {
+            self.push(
+                Diagnostic::new(Code::NotPositive, q.span, format!("{what} is too large"), "too large")
+                    .with_help(format!("use at most {}", u32::MAX)),
+            );
+            return None;
+        }
+        if q.value < 1.0 || q.value.fract() != 0.0 {
             self.push(
                 Diagnostic::new(
                     Code::NotPositive,
@@ -268,7 +275,12 @@ impl Checker<'_> {
             let position = self.position(&known.position, &what);
             let declared = self.feature(&known.kind.text).cloned();
             let mut attributes = Vec::new();
-            for (name, value) in &known.attributes {
+            for (index, (name, value)) in known.attributes.iter().enumerate() {
+                if let Some((first, _)) = known.attributes[..index].iter().find(|(n, _)| n.text == name.text)
+                {
+                    self.push(said_twice(name.span, first.span, &format!("attribute `{}`", name.text)));
+                    continue;
+                }
                 let Some(feature) = &declared else { continue };
                 match feature.attributes.iter().find(|a| a.name == name.text) {
                     Some(attribute) => {
@@ -343,10 +355,13 @@ impl Checker<'_> {
                 }
             };
             let mut skills = Vec::new();
-            for skill in &robot.skills {
+            for (index, skill) in robot.skills.iter().enumerate() {
+                if let Some(first) = robot.skills[..index].iter().find(|s| s.text == skill.text) {
+                    self.push(said_twice(skill.span, first.span, &format!("skill `{}`", skill.text)));
+                    continue;
+                }
                 if self.names.lookup(skill, Kind::Skill, &mut self.diagnostics).is_some()
                     && let Some(id) = self.skill_id(&skill.text)
-                    && !skills.contains(&id)
                 {
                     skills.push(id);
                 }

@@ -87,6 +87,15 @@ impl Checker<'_> {
                     }
                 }
                 Statement::NeverTogether(tasks, _) => {
+                    for (index, task) in tasks.iter().enumerate() {
+                        if let Some(first) = tasks[..index].iter().find(|t| {
+                            t.name.text == task.name.text
+                                && t.args.len() == task.args.len()
+                                && t.args.iter().zip(&task.args).all(|(a, b)| a.text == b.text)
+                        }) {
+                            self.push(said_twice(task.span, first.span, &format!("`{}`", task.name.text)));
+                        }
+                    }
                     let atoms: Vec<Formula> = tasks
                         .iter()
                         .filter_map(|t| self.task_atom(t, &Vec::new()).map(Formula::Task))
@@ -300,6 +309,33 @@ impl Checker<'_> {
         let ids = &self.ids.tasks;
         let result = crate::ltl::parse(&text.value, &mut |name, offset| {
             let ident = Ident { text: name.to_string(), span: at(offset, name.len()) };
+            // The words of the mission language are not LTL.
+            let ltl_for = match name {
+                "always" => Some("G"),
+                "eventually" => Some("F"),
+                "next" => Some("X"),
+                "until" => Some("U"),
+                "never" => Some("G !"),
+                "not" => Some("!"),
+                "and" => Some("&"),
+                "or" => Some("|"),
+                "implies" => Some("->"),
+                _ => None,
+            };
+            if let Some(ltl) = ltl_for {
+                problems.push(
+                    Diagnostic::new(
+                        Code::LtlSyntax,
+                        ident.span,
+                        format!("`{name}` is not LTL"),
+                        "a word of the mission language",
+                    )
+                    .with_help(format!(
+                        "in `ltl \"...\"` write `{ltl}`, or write the statement outside `ltl`"
+                    )),
+                );
+                return Formula::Bool(true);
+            }
             match names.find(&ident, Kind::Task) {
                 Err(d) => problems.push(d),
                 Ok(_) => {
@@ -322,20 +358,34 @@ impl Checker<'_> {
             Formula::Bool(true)
         });
         let failed = !problems.is_empty();
+        // After "`always` is not LTL" the parse error that follows is noise.
+        let hinted = problems.iter().any(|d| d.code == Code::LtlSyntax);
         self.diagnostics.append(&mut problems);
         match result {
             Ok(formula) if !failed => Some(formula),
             Ok(_) => None,
+            Err(_) if hinted => None,
             Err(error) => {
-                self.push(
+                let rest = &text.value[error.offset.min(text.value.len())..];
+                let len = rest.chars().next().map_or(1, char::len_utf8);
+                let diagnostic = if error.too_large {
+                    Diagnostic::new(
+                        Code::TooDeep,
+                        at(error.offset, len),
+                        error.message,
+                        "this formula is too large",
+                    )
+                    .with_help("split it into several `ltl` statements")
+                } else {
                     Diagnostic::new(
                         Code::LtlSyntax,
-                        at(error.offset, 1),
+                        at(error.offset, len),
                         format!("invalid LTL: {}", error.message),
                         "here",
                     )
-                    .with_help("LTL uses G F X U R W M, ! & | -> <->, true, false and task names"),
-                );
+                    .with_help("LTL uses G F X U R W M, ! & | -> <->, true, false and task names")
+                };
+                self.push(diagnostic);
                 None
             }
         }

@@ -81,6 +81,18 @@ impl Checker<'_> {
                 _ => ok = false,
             }
         }
+        if strategy.subtasks.is_empty() {
+            self.push(
+                Diagnostic::new(
+                    Code::MissingEntry,
+                    strategy.task.span,
+                    format!("this strategy for `{}` has no subtasks", strategy.task.name.text),
+                    "empty strategy",
+                )
+                .with_help("add a subtask, like `go: drone does survey at f`"),
+            );
+            return None;
+        }
         if !self.dependency_cycle(strategy) || !ok {
             return None;
         }
@@ -206,6 +218,18 @@ impl Checker<'_> {
         let (target, kind, span) = match &subtask.target {
             None => (Target::Anywhere, None, subtask.skill.span),
             Some(syntax::Target::Nearest(kind)) => {
+                if vars.iter().any(|(v, ..)| *v == kind.text) {
+                    self.push(
+                        Diagnostic::new(
+                            Code::WrongKind,
+                            kind.span,
+                            format!("`{}` is a variable of this strategy, not a feature kind", kind.text),
+                            "a variable",
+                        )
+                        .with_help(format!("write `at {}` to go to that very instance", kind.text)),
+                    );
+                    return None;
+                }
                 self.feature_kind(kind);
                 (Target::Nearest(kind.text.clone()), Some(kind.text.clone()), kind.span)
             }
@@ -221,6 +245,24 @@ impl Checker<'_> {
                     || self.model.world.as_ref().is_some_and(|w| w.known.iter().any(|k| k.kind == name.text))
                 {
                     self.feature_kind(name);
+                    let known =
+                        self.model.world.as_ref().map(|w| w.known.iter().any(|k| k.kind == name.text));
+                    if known == Some(false) {
+                        let world = self.model.world.as_ref().map_or(String::new(), |w| w.name.clone());
+                        self.push(
+                            Diagnostic::new(
+                                Code::NoKnownInstance,
+                                name.span,
+                                format!("world `{world}` lists no `{}`", name.text),
+                                "no known instance",
+                            )
+                            .with_help(format!(
+                                "write `at nearest {}` for one found during the mission, or list one in the world",
+                                name.text
+                            )),
+                        );
+                        return None;
+                    }
                     (Target::Known(name.text.clone()), Some(name.text.clone()), name.span)
                 } else {
                     let candidates = vars.iter().map(|(v, ..)| v.as_str());

@@ -50,6 +50,7 @@ impl Checker<'_> {
                     return None;
                 }
                 if *ty == AttributeType::Int && q.value.fract() != 0.0 {
+                    let (low, high) = (q.value.floor(), q.value.ceil());
                     self.push(
                         Diagnostic::new(
                             Code::ValueOutOfType,
@@ -57,7 +58,20 @@ impl Checker<'_> {
                             format!("{what} is a whole number"),
                             "a fraction",
                         )
-                        .with_help(format!("write {}", q.value.round())),
+                        .with_help(format!("write a whole number, like {low} or {high}")),
+                    );
+                    return None;
+                }
+                // Beyond 2^53 a float no longer holds every whole number.
+                if *ty == AttributeType::Int && q.value.abs() > 9_007_199_254_740_992.0 {
+                    self.push(
+                        Diagnostic::new(
+                            Code::ValueOutOfType,
+                            q.span,
+                            format!("{what} is too large"),
+                            "too large",
+                        )
+                        .with_help("whole numbers go up to 9007199254740992"),
                     );
                     return None;
                 }
