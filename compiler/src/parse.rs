@@ -354,8 +354,12 @@ fn syntax_error(
             }
         }
         if token_at == at {
+            // Skip tokens a rule's words already show (`==` in "a comparison
+            // operator (`==`, ...)").
             for token in tokens {
-                push_unique(&mut expected, token);
+                if !expected.iter().any(|e| e.contains(&token)) {
+                    push_unique(&mut expected, token);
+                }
             }
         }
     }
