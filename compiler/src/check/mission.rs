@@ -296,100 +296,148 @@ impl Checker<'_> {
         // no escapes (then its text is the source between the quotes).
         let source = self.ws.sources.text(text.span);
         let exact = source.len() == text.value.len() + 2;
-        let at = |offset: usize, len: usize| {
+        let at = |start: usize, end: usize| {
             if exact {
-                Span::new(text.span.file, text.span.start + 1 + offset, text.span.start + 1 + offset + len)
+                Span::new(text.span.file, text.span.start + 1 + start, text.span.start + 1 + end)
             } else {
                 text.span
             }
         };
-        let mut problems: Vec<Diagnostic> = Vec::new();
-        let names = &self.names;
-        let model = &self.model;
-        let ids = &self.ids.tasks;
-        let result = crate::ltl::parse(&text.value, &mut |name, offset| {
-            let ident = Ident { text: name.to_string(), span: at(offset, name.len()) };
-            // The words of the mission language are not LTL.
-            let ltl_for = match name {
-                "always" => Some("G"),
-                "eventually" => Some("F"),
-                "next" => Some("X"),
-                "until" => Some("U"),
-                "never" => Some("G !"),
-                "not" => Some("!"),
-                "and" => Some("&"),
-                "or" => Some("|"),
-                "implies" => Some("->"),
-                _ => None,
-            };
-            if let Some(ltl) = ltl_for {
-                problems.push(
-                    Diagnostic::new(
-                        Code::LtlSyntax,
-                        ident.span,
-                        format!("`{name}` is not LTL"),
-                        "a word of the mission language",
-                    )
-                    .with_help(format!(
-                        "in `ltl \"...\"` write `{ltl}`, or write the statement outside `ltl`"
-                    )),
-                );
-                return Formula::Bool(true);
-            }
-            match names.find(&ident, Kind::Task) {
-                Err(d) => problems.push(d),
-                Ok(_) => {
-                    if let Some(&id) = ids.get(name) {
-                        if model.tasks[id.0 as usize].params.is_empty() {
-                            return Formula::Task(TaskAtom { task: id, args: vec![] });
-                        }
-                        problems.push(
-                            Diagnostic::new(
-                                Code::ArgumentCount,
-                                ident.span,
-                                format!("task `{name}` takes arguments; raw LTL can only name tasks without parameters"),
-                                "has parameters",
-                            )
-                            .with_help("use an `on ... =>` rule for tasks of observed features"),
-                        );
-                    }
-                }
-            }
-            Formula::Bool(true)
-        });
-        let failed = !problems.is_empty();
-        // After "`always` is not LTL" the parse error that follows is noise.
-        let hinted = problems.iter().any(|d| d.code == Code::LtlSyntax);
-        self.diagnostics.append(&mut problems);
-        match result {
-            Ok(formula) if !failed => Some(formula),
-            Ok(_) => None,
-            Err(_) if hinted => None,
+        let expr = match crate::ltl::parse::parse(&text.value) {
+            Ok(expr) => expr,
             Err(error) => {
+                // `always explore` fails to parse; say why.
+                if let Some((start, word)) = mission_word(&text.value) {
+                    self.not_ltl(word, at(start, start + word.len()));
+                    return None;
+                }
                 let rest = &text.value[error.offset.min(text.value.len())..];
-                let len = rest.chars().next().map_or(1, char::len_utf8);
+                let span = at(error.offset, error.offset + rest.chars().next().map_or(1, char::len_utf8));
                 let diagnostic = if error.too_large {
-                    Diagnostic::new(
-                        Code::TooDeep,
-                        at(error.offset, len),
-                        error.message,
-                        "this formula is too large",
-                    )
-                    .with_help("split it into several `ltl` statements")
+                    Diagnostic::new(Code::TooDeep, span, error.message, "this formula is too large")
+                        .with_help("split it into several `ltl` statements")
                 } else {
-                    Diagnostic::new(
-                        Code::LtlSyntax,
-                        at(error.offset, len),
-                        format!("invalid LTL: {}", error.message),
-                        "here",
-                    )
-                    .with_help("LTL uses G F X U R W M, ! & | -> <->, true, false and task names")
+                    Diagnostic::new(Code::LtlSyntax, span, format!("invalid LTL: {}", error.message), "here")
+                        .with_help("LTL uses G F X U R W M, ! & | -> <-> xor, true, false and task names")
                 };
                 self.push(diagnostic);
-                None
+                return None;
+            }
+        };
+        let mut ok = true;
+        let formula = self.raw_formula(&expr, &at, &mut ok);
+        ok.then_some(formula)
+    }
+
+    /// A parsed raw formula as a model formula; propositions are tasks
+    /// without parameters.
+    fn raw_formula(
+        &mut self,
+        expr: &crate::ltl::Expr,
+        at: &dyn Fn(usize, usize) -> Span,
+        ok: &mut bool,
+    ) -> Formula {
+        use crate::ltl::{BinaryOp as B, ExprKind, UnaryOp as U};
+        let b = Box::new;
+        match &expr.kind {
+            ExprKind::Bool(v) => Formula::Bool(*v),
+            ExprKind::Prop(name) => {
+                let ident = Ident { text: name.clone(), span: at(expr.start, expr.end) };
+                if MISSION_WORDS.iter().any(|(w, _)| w == name) {
+                    self.not_ltl(name, ident.span);
+                    *ok = false;
+                    return Formula::Bool(true);
+                }
+                let Some(_) = self.names.lookup(&ident, Kind::Task, &mut self.diagnostics) else {
+                    *ok = false;
+                    return Formula::Bool(true);
+                };
+                let Some(id) = self.task_id(name) else {
+                    *ok = false;
+                    return Formula::Bool(true);
+                };
+                if !self.model.tasks[id.0 as usize].params.is_empty() {
+                    self.push(
+                        Diagnostic::new(
+                            Code::ArgumentCount,
+                            ident.span,
+                            format!("task `{name}` takes arguments; raw LTL can only name tasks without parameters"),
+                            "has parameters",
+                        )
+                        .with_help("use an `on ... =>` rule for tasks of observed features"),
+                    );
+                    *ok = false;
+                    return Formula::Bool(true);
+                }
+                Formula::Task(TaskAtom { task: id, args: vec![] })
+            }
+            ExprKind::Unary(op, x) => {
+                let x = b(self.raw_formula(x, at, ok));
+                match op {
+                    U::Not => Formula::Not(x),
+                    U::Next => Formula::Next(x),
+                    U::Finally => Formula::Eventually(x),
+                    U::Globally => Formula::Always(x),
+                }
+            }
+            ExprKind::Binary(op, l, r) => {
+                let (l, r) = (b(self.raw_formula(l, at, ok)), b(self.raw_formula(r, at, ok)));
+                match op {
+                    B::And => Formula::And(l, r),
+                    B::Or => Formula::Or(l, r),
+                    B::Xor => Formula::Not(b(Formula::Equiv(l, r))),
+                    B::Implies => Formula::Implies(l, r),
+                    B::Equiv => Formula::Equiv(l, r),
+                    B::Until => Formula::Until(l, r),
+                    B::Release => Formula::Release(l, r),
+                    B::WeakUntil => Formula::WeakUntil(l, r),
+                    B::StrongRelease => Formula::StrongRelease(l, r),
+                }
             }
         }
     }
+
+    fn not_ltl(&mut self, word: &str, span: Span) {
+        let ltl = MISSION_WORDS.iter().find(|(w, _)| *w == word).map_or("", |(_, l)| *l);
+        self.push(
+            Diagnostic::new(
+                Code::LtlSyntax,
+                span,
+                format!("`{word}` is not LTL"),
+                "a word of the mission language",
+            )
+            .with_help(format!("in `ltl \"...\"` write `{ltl}`, or write the statement outside `ltl`")),
+        );
+    }
+}
+
+/// Words of the mission language that users write in raw LTL by mistake,
+/// with the LTL for each.
+const MISSION_WORDS: &[(&str, &str)] = &[
+    ("always", "G"),
+    ("eventually", "F"),
+    ("next", "X"),
+    ("until", "U"),
+    ("never", "G !"),
+    ("not", "!"),
+    ("and", "&"),
+    ("or", "|"),
+    ("implies", "->"),
+];
+
+/// The first mission word standing alone in `text`, with its offset.
+fn mission_word(text: &str) -> Option<(usize, &'static str)> {
+    let mut start = 0;
+    for (i, c) in text.char_indices().chain(std::iter::once((text.len(), ' '))) {
+        if c.is_ascii_alphanumeric() || c == '_' {
+            continue;
+        }
+        if let Some((word, _)) = MISSION_WORDS.iter().find(|(w, _)| *w == &text[start..i]) {
+            return Some((start, word));
+        }
+        start = i + c.len_utf8();
+    }
+    None
 }
 
 /// Whether one task instance can belong to both classes: the same task,

@@ -1,0 +1,167 @@
+//! Properties of the LTL layer against an independent oracle: a direct,
+//! recursive evaluation of the parsed tree on lasso words, written here
+//! apart from the store's fixpoint evaluation. Random formulas (size up to
+//! 15, five propositions) and random words `u v^ω`:
+//! - the store's formula (built with simplifications) has the tree's truth;
+//! - its negation normal form too;
+//! - printing and parsing back gives the same formula.
+
+use dexter_compiler::ltl::eval::Lasso;
+use dexter_compiler::ltl::{BinaryOp, Expr, ExprKind, Ltl, Node, UnaryOp};
+use proptest::prelude::*;
+
+const PROPS: [&str; 5] = ["a", "b", "c", "d", "e"];
+
+fn expr() -> impl Strategy<Value = Expr> {
+    let leaf = prop_oneof![
+        (0..5usize).prop_map(|i| ExprKind::Prop(PROPS[i].to_string())),
+        any::<bool>().prop_map(ExprKind::Bool),
+    ]
+    .prop_map(|kind| Expr { kind, start: 0, end: 0 });
+    leaf.prop_recursive(4, 15, 2, |inner| {
+        let unary =
+            prop::sample::select(vec![UnaryOp::Not, UnaryOp::Next, UnaryOp::Finally, UnaryOp::Globally]);
+        let binary = prop::sample::select(vec![
+            BinaryOp::And,
+            BinaryOp::Or,
+            BinaryOp::Xor,
+            BinaryOp::Implies,
+            BinaryOp::Equiv,
+            BinaryOp::Until,
+            BinaryOp::Release,
+            BinaryOp::WeakUntil,
+            BinaryOp::StrongRelease,
+        ]);
+        prop_oneof![
+            (unary, inner.clone()).prop_map(|(op, x)| ExprKind::Unary(op, Box::new(x))),
+            (binary, inner.clone(), inner).prop_map(|(op, a, b)| ExprKind::Binary(
+                op,
+                Box::new(a),
+                Box::new(b)
+            )),
+        ]
+        .prop_map(|kind| Expr { kind, start: 0, end: 0 })
+    })
+}
+
+/// Letters as bit sets over the five propositions.
+fn lasso() -> impl Strategy<Value = (Vec<u8>, Vec<u8>)> {
+    (proptest::collection::vec(0..32u8, 0..4), proptest::collection::vec(0..32u8, 1..4))
+}
+
+/// The oracle: truth of `e` at position `i` of the word `letters` whose
+/// position after the last is `loop_start`. Until-like operators look at
+/// the next `letters.len()` positions, which cover every position the
+/// suffix from `i` ever reaches.
+fn holds(e: &Expr, letters: &[u8], loop_start: usize, i: usize) -> bool {
+    let next = |j: usize| if j + 1 < letters.len() { j + 1 } else { loop_start };
+    // The positions i, next(i), ... until they repeat: one full orbit.
+    let orbit = || {
+        let mut positions = vec![i];
+        let mut j = next(i);
+        while !positions.contains(&j) {
+            positions.push(j);
+            j = next(j);
+        }
+        positions
+    };
+    let until = |a: &dyn Fn(usize) -> bool, b: &dyn Fn(usize) -> bool| {
+        for j in orbit() {
+            if b(j) {
+                return true;
+            }
+            if !a(j) {
+                return false;
+            }
+        }
+        false
+    };
+    let always = |a: &dyn Fn(usize) -> bool| orbit().into_iter().all(a);
+    fn at<'a>(x: &'a Expr, letters: &'a [u8], loop_start: usize) -> impl Fn(usize) -> bool + 'a {
+        move |j| holds(x, letters, loop_start, j)
+    }
+    let at = |x| at(x, letters, loop_start);
+    match &e.kind {
+        ExprKind::Bool(v) => *v,
+        ExprKind::Prop(p) => letters[i] >> PROPS.iter().position(|q| q == p).unwrap() & 1 == 1,
+        ExprKind::Unary(op, x) => match op {
+            UnaryOp::Not => !at(x)(i),
+            UnaryOp::Next => at(x)(next(i)),
+            UnaryOp::Finally => orbit().into_iter().any(at(x)),
+            UnaryOp::Globally => always(&at(x)),
+        },
+        ExprKind::Binary(op, a, b) => {
+            let (fa, fb) = (at(a), at(b));
+            match op {
+                BinaryOp::And => fa(i) && fb(i),
+                BinaryOp::Or => fa(i) || fb(i),
+                BinaryOp::Xor => fa(i) != fb(i),
+                BinaryOp::Implies => !fa(i) || fb(i),
+                BinaryOp::Equiv => fa(i) == fb(i),
+                BinaryOp::Until => until(&fa, &fb),
+                BinaryOp::WeakUntil => until(&fa, &fb) || always(&fa),
+                // a R b: b holds up to and including the first a, or forever.
+                BinaryOp::Release => !until(&|j| !fa(j), &|j| !fb(j)),
+                // a M b: a R b, and a does happen.
+                BinaryOp::StrongRelease => until(&fb, &|j| fa(j) && fb(j)),
+            }
+        }
+    }
+}
+
+fn word(ltl: &mut Ltl, prefix: &[u8], cycle: &[u8]) -> Lasso {
+    let ids: Vec<u32> = PROPS
+        .iter()
+        .map(|p| {
+            let f = ltl.prop(p);
+            match ltl.node(f) {
+                Node::Prop(i) => *i,
+                _ => unreachable!(),
+            }
+        })
+        .collect();
+    let letter = |bits: &u8| (0..5).filter(|k| bits >> k & 1 == 1).map(|k| ids[k]).collect();
+    Lasso { prefix: prefix.iter().map(letter).collect(), cycle: cycle.iter().map(letter).collect() }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn store_nnf_and_printing_agree_with_the_oracle(e in expr(), (prefix, cycle) in lasso()) {
+        let mut ltl = Ltl::new();
+        let w = word(&mut ltl, &prefix, &cycle);
+        let letters: Vec<u8> = prefix.iter().chain(&cycle).copied().collect();
+        let expected = holds(&e, &letters, prefix.len(), 0);
+        let f = ltl.from_expr(&e);
+        prop_assert_eq!(ltl.eval(f, &w), expected, "{}", ltl.display(f));
+        let n = ltl.nnf(f);
+        prop_assert_eq!(ltl.eval(n, &w), expected, "nnf {}", ltl.display(n));
+        let printed = ltl.display(f);
+        prop_assert_eq!(ltl.parse(&printed).unwrap(), f, "printed {}", printed);
+    }
+}
+
+#[test]
+fn every_benchmark_formula_parses_and_round_trips() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/ltl");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        eprintln!("no {}: skipped", dir.display());
+        return;
+    };
+    let mut count = 0;
+    for entry in entries {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "ltl") {
+            continue;
+        }
+        for line in std::fs::read_to_string(&path).unwrap().lines().filter(|l| !l.trim().is_empty()) {
+            let mut ltl = Ltl::new();
+            let f = ltl.parse(line).unwrap_or_else(|e| panic!("{}: {line}: {e:?}", path.display()));
+            let printed = ltl.display(f);
+            assert_eq!(ltl.parse(&printed).unwrap(), f, "{line} printed as {printed}");
+            count += 1;
+        }
+    }
+    assert!(count > 100, "{count} formulas");
+}
