@@ -168,7 +168,7 @@ codes! {
     EmptyMission = "E0602", Error, "empty mission",
         "A mission block holds no statement. Say at least one goal, for instance `always eventually explore`.";
     LtlSyntax = "E0603", Error, "raw LTL syntax error",
-        "The string of an `ltl \"...\"` statement is not a formula. It uses G F X U R W M, ! & | -> <->, true, false, parentheses and task names as propositions.";
+        "The string of an `ltl \"...\"` statement is not a formula in Spot's syntax: G F X U R W M, ! & | -> <-> xor, true, false, parentheses, and task names (without parameters) as propositions.";
     UnknownEvent = "E0701", Error, "unknown event kind",
         "A policy names an event kind that does not exist. The kinds are: new task instance, new priority instance, new task type, new feature type, new feature instance, delay over <duration>, subtask status and robot failure.";
     UnknownModule = "E0702", Error, "unknown module",
