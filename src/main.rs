@@ -1,10 +1,11 @@
 //! `dexterc`, the dexter command line: `check` reports every mistake in
 //! `.dx` files; `explain` describes a diagnostic code.
 
+mod compile;
 mod report;
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -29,11 +30,33 @@ enum Command {
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
+    /// Compile a mission and print one of its later forms.
+    Compile {
+        /// The mission file (checked with everything it imports).
+        file: PathBuf,
+        /// What to print: `ltl`, the mission formula and its propositions.
+        #[arg(long, value_enum)]
+        emit: Emit,
+        /// `text` or `json`.
+        #[arg(long, value_enum, default_value = "text")]
+        format: OutputFormat,
+    },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
         /// The code; `all` lists every code.
         code: String,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Emit {
+    Ltl,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OutputFormat {
+    Text,
+    Json,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -54,6 +77,7 @@ fn main() -> ExitCode {
     };
     match cli.command {
         Command::Check { files, format } => check(&files, format),
+        Command::Compile { file, emit: Emit::Ltl, format } => compile(&file, format),
         Command::Explain { code } => explain(&code),
     }
 }
@@ -89,6 +113,39 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// Checks the mission like `check` (diagnostics on stderr, same exit
+/// codes), then prints the requested form on stdout.
+fn compile(file: &Path, format: OutputFormat) -> ExitCode {
+    let outcome = dexter_compiler::check_files(&DiskFileSystem, &[file.to_path_buf()]);
+    let sources = &outcome.workspace.sources;
+    if let Some(unreadable) = outcome.unreadable.first() {
+        eprintln!("error: cannot read `{}`: {}", unreadable.path.display(), unreadable.reason);
+        return ExitCode::from(2);
+    }
+    if !outcome.diagnostics.is_empty() {
+        let colour =
+            std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+        eprint!("{}", report::render(sources, &outcome.diagnostics, colour));
+    }
+    let Some((_, Some(model))) = outcome.models.first() else {
+        eprintln!("{}", report::summary(&outcome.diagnostics, sources.len(), 0));
+        return ExitCode::from(1);
+    };
+    match compile::emit_ltl(model, sources, matches!(format, OutputFormat::Json)) {
+        Ok(text) => {
+            let mut stdout = std::io::stdout().lock();
+            if write!(stdout, "{text}").is_err() || (!text.ends_with('\n') && writeln!(stdout).is_err()) {
+                return ExitCode::from(2);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::from(1)
+        }
     }
 }
 

@@ -1,0 +1,102 @@
+//! `dexterc compile`: a checked mission's later forms. Today `--emit ltl`:
+//! the mission formula, its nominal part, each reactive rule, and what each
+//! proposition stands for.
+
+use dexter_compiler::ltl::Ltl;
+use dexter_compiler::ltl::lower::{MissionLtl, PropKind};
+use dexter_compiler::model::Model;
+use dexter_compiler::source::{SourceMap, Span};
+use serde::Serialize;
+
+#[derive(Serialize)]
+struct JsonLtl {
+    version: u32,
+    phi: String,
+    nominal: String,
+    rules: Vec<JsonRule>,
+    propositions: Vec<JsonProposition>,
+}
+
+#[derive(Serialize)]
+struct JsonRule {
+    observation: String,
+    response: String,
+    formula: String,
+    file: String,
+    line: usize,
+}
+
+#[derive(Serialize)]
+struct JsonProposition {
+    name: String,
+    /// `task` or `observation`
+    kind: &'static str,
+    /// The task or the observed feature kind.
+    of: String,
+    file: String,
+    line: usize,
+}
+
+fn place(sources: &SourceMap, span: Span) -> (String, usize) {
+    let file = sources.get(span.file);
+    (file.path.display().to_string(), file.line_column(span.start).line)
+}
+
+/// The `--emit ltl` output, as text or JSON.
+pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String, String> {
+    let mut ltl = Ltl::new();
+    let Some(mission) = dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) else {
+        return Err("the file has no mission to compile".into());
+    };
+    let MissionLtl { phi, nominal, rules, propositions } = &mission;
+    let describe = |kind: &PropKind| match kind {
+        PropKind::Task(task) => ("task", model.tasks[task.0 as usize].name.clone()),
+        PropKind::Observation { feature, .. } => ("observation", feature.clone()),
+    };
+    if json {
+        let document = JsonLtl {
+            version: 1,
+            phi: ltl.display(*phi),
+            nominal: ltl.display(*nominal),
+            rules: rules
+                .iter()
+                .map(|r| {
+                    let (file, line) = place(sources, r.span);
+                    let step = ltl.implies(r.observation, r.response);
+                    let formula = ltl.globally(step);
+                    JsonRule {
+                        observation: ltl.display(r.observation),
+                        response: ltl.display(r.response),
+                        formula: ltl.display(formula),
+                        file,
+                        line,
+                    }
+                })
+                .collect(),
+            propositions: propositions
+                .iter()
+                .map(|p| {
+                    let (kind, of) = describe(&p.kind);
+                    let (file, line) = place(sources, p.span);
+                    JsonProposition { name: p.name.clone(), kind, of, file, line }
+                })
+                .collect(),
+        };
+        return serde_json::to_string_pretty(&document).map_err(|e| e.to_string());
+    }
+    let mut out = format!("phi     = {}\nnominal = {}\n", ltl.display(*phi), ltl.display(*nominal));
+    for (index, rule) in rules.iter().enumerate() {
+        let (file, line) = place(sources, rule.span);
+        let step = ltl.implies(rule.observation, rule.response);
+        let formula = ltl.globally(step);
+        out.push_str(&format!("rule {:<3} = {}   ({file}:{line})\n", index + 1, ltl.display(formula)));
+    }
+    out.push_str("propositions:\n");
+    let width = propositions.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    for p in propositions {
+        let (kind, of) = describe(&p.kind);
+        let (file, line) = place(sources, p.span);
+        out.push_str(&format!("  {:<width$}  {kind} `{of}` ({file}:{line})\n", p.name));
+    }
+    Ok(out)
+}
