@@ -41,6 +41,17 @@ enum Command {
         #[arg(long, value_enum, default_value = "text")]
         format: OutputFormat,
     },
+    /// Translate an LTL formula (Spot's syntax) to an automaton.
+    Ltl {
+        /// The formula, for instance 'G (fire -> F ext)'.
+        formula: String,
+        /// `hoa` (HOA v1), `dot`, or `stats` (states, edges, acceptance sets, time).
+        #[arg(long, value_enum, default_value = "hoa")]
+        emit: AutomatonEmit,
+        /// State-based Büchi acceptance instead of transition-based generalised Büchi.
+        #[arg(long)]
+        ba: bool,
+    },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
         /// The code; `all` lists every code.
@@ -51,6 +62,13 @@ enum Command {
 #[derive(Clone, Copy, ValueEnum)]
 enum Emit {
     Ltl,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AutomatonEmit {
+    Hoa,
+    Dot,
+    Stats,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -78,6 +96,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { files, format } => check(&files, format),
         Command::Compile { file, emit: Emit::Ltl, format } => compile(&file, format),
+        Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
         Command::Explain { code } => explain(&code),
     }
 }
@@ -147,6 +166,77 @@ fn compile(file: &Path, format: OutputFormat) -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// Most automaton states `dexterc ltl` builds before it gives up.
+const MAX_STATES: usize = 100_000;
+
+fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
+    use dexter_compiler::automata::{Tgba, TranslationError};
+    let started = std::time::Instant::now();
+    let mut ltl = dexter_compiler::ltl::Ltl::new();
+    let formula = match ltl.parse(text) {
+        Ok(f) => f,
+        Err(error) => {
+            // Shown like every other diagnostic, on the formula as a source.
+            let mut sources = dexter_compiler::source::SourceMap::default();
+            let file = sources.add("<formula>".into(), text.to_string());
+            let at = error.offset.min(text.len());
+            let len = text[at..].chars().next().map_or(0, char::len_utf8);
+            let code = if error.too_large { Code::TooDeep } else { Code::LtlSyntax };
+            let diagnostic = dexter_compiler::diagnostic::Diagnostic::new(
+                code,
+                dexter_compiler::source::Span::new(file, at, at + len),
+                format!("invalid LTL: {}", error.message),
+                "here",
+            )
+            .with_help("LTL uses G F X U R W M, ! & | -> <-> xor, true, false and propositions");
+            let colour =
+                std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+            eprint!("{}", report::render(&sources, &[diagnostic], colour));
+            return ExitCode::from(1);
+        }
+    };
+    let tgba = match Tgba::from_ltl(&mut ltl, formula, MAX_STATES) {
+        Ok(tgba) => tgba,
+        Err(TranslationError::TooManyStates(n)) => {
+            eprintln!("error: the automaton has more than {n} states");
+            return ExitCode::from(1);
+        }
+        Err(TranslationError::TooManyEventualities(n)) => {
+            eprintln!("error: {n} eventualities; at most 64 are supported");
+            return ExitCode::from(1);
+        }
+    };
+    let buchi = ba.then(|| tgba.degeneralize());
+    let automaton = buchi.as_ref().map_or(&tgba, |b| &b.tgba);
+    let elapsed = started.elapsed();
+    let name = ltl.display(formula);
+    let out = match emit {
+        AutomatonEmit::Hoa => match &buchi {
+            Some(b) => b.to_hoa(&name),
+            None => tgba.to_hoa(&name),
+        },
+        AutomatonEmit::Dot => {
+            let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
+            automaton.to_dot(&names)
+        }
+        AutomatonEmit::Stats => {
+            let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };
+            let sets = if ba { 1 } else { tgba.acceptance_sets };
+            format!(
+                "{kind}: {} states, {} edges, {sets} acceptance sets, {:.3} ms\n",
+                automaton.states.len(),
+                automaton.edges.len(),
+                elapsed.as_secs_f64() * 1000.0
+            )
+        }
+    };
+    let mut stdout = std::io::stdout().lock();
+    if write!(stdout, "{out}").is_err() {
+        return ExitCode::from(2);
+    }
+    ExitCode::SUCCESS
 }
 
 fn explain(code: &str) -> ExitCode {

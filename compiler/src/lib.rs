@@ -5,6 +5,7 @@
 //! closure of the files to check), [`check`] (names, types, units and the
 //! rules of the language, producing the [`model`]).
 
+pub mod automata;
 pub mod check;
 pub mod diagnostic;
 pub mod ltl;

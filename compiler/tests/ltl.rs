@@ -4,8 +4,11 @@
 //! 15, five propositions) and random words `u v^ω`:
 //! - the store's formula (built with simplifications) has the tree's truth;
 //! - its negation normal form too;
-//! - printing and parsing back gives the same formula.
+//! - printing and parsing back gives the same formula;
+//! - the TGBA translated from it, and its degeneralised Büchi automaton,
+//!   accept the word exactly when it holds.
 
+use dexter_compiler::automata::Tgba;
 use dexter_compiler::ltl::eval::Lasso;
 use dexter_compiler::ltl::{BinaryOp, Expr, ExprKind, Ltl, Node, UnaryOp};
 use proptest::prelude::*;
@@ -139,6 +142,10 @@ proptest! {
         prop_assert_eq!(ltl.eval(n, &w), expected, "nnf {}", ltl.display(n));
         let printed = ltl.display(f);
         prop_assert_eq!(ltl.parse(&printed).unwrap(), f, "printed {}", printed);
+        let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
+        prop_assert_eq!(tgba.accepts(&w), expected, "automaton of {} ({} states)", printed, tgba.states.len());
+        let buchi = tgba.degeneralize();
+        prop_assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {}", printed);
     }
 }
 

@@ -1,0 +1,107 @@
+//! Whether an automaton accepts a lasso word: the product with the word,
+//! then a search for a reachable strongly connected component whose inner
+//! edges meet every acceptance set.
+
+use super::Tgba;
+use crate::ltl::eval::Lasso;
+
+impl Tgba {
+    pub fn accepts(&self, word: &Lasso) -> bool {
+        let positions = word.prefix.len() + word.cycle.len();
+        let letter = |i: usize| {
+            if i < word.prefix.len() { &word.prefix[i] } else { &word.cycle[i - word.prefix.len()] }
+        };
+        let next = |i: usize| if i + 1 < positions { i + 1 } else { word.prefix.len() };
+        let id = |state: usize, i: usize| state * positions + i;
+        let nodes = self.states.len() * positions;
+        // Product edges (from, to, acceptance), from the initial node.
+        let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); nodes];
+        let mut seen = vec![false; nodes];
+        let mut stack = vec![id(0, 0)];
+        seen[id(0, 0)] = true;
+        while let Some(node) = stack.pop() {
+            let (state, i) = (node / positions, node % positions);
+            for edge in self.edges.iter().filter(|e| e.from == state && e.label.holds(letter(i))) {
+                let target = id(edge.to, next(i));
+                out[node].push((target, edge.acceptance));
+                if !seen[target] {
+                    seen[target] = true;
+                    stack.push(target);
+                }
+            }
+        }
+        let components = tarjan(&out, &seen);
+        let all = self.all_sets();
+        let mut marks = vec![0u64; components.count];
+        let mut has_cycle = vec![false; components.count];
+        for (node, edges) in out.iter().enumerate() {
+            for &(target, acceptance) in edges {
+                let c = components.of[node];
+                if c != usize::MAX && c == components.of[target] {
+                    marks[c] |= acceptance;
+                    has_cycle[c] = true;
+                }
+            }
+        }
+        (0..components.count).any(|c| has_cycle[c] && marks[c] & all == all)
+    }
+}
+
+struct Components {
+    of: Vec<usize>,
+    count: usize,
+}
+
+/// Strongly connected components of the nodes marked `live`, iteratively.
+fn tarjan(out: &[Vec<(usize, u64)>], live: &[bool]) -> Components {
+    let n = out.len();
+    let mut index = vec![usize::MAX; n];
+    let mut low = vec![0; n];
+    let mut on_stack = vec![false; n];
+    let mut stack = Vec::new();
+    let mut of = vec![usize::MAX; n];
+    let mut count = 0;
+    let mut counter = 0;
+    for root in 0..n {
+        if !live[root] || index[root] != usize::MAX {
+            continue;
+        }
+        let mut call: Vec<(usize, usize)> = vec![(root, 0)];
+        index[root] = counter;
+        low[root] = counter;
+        counter += 1;
+        stack.push(root);
+        on_stack[root] = true;
+        while let Some(&mut (node, ref mut child)) = call.last_mut() {
+            if let Some(&(next, _)) = out[node].get(*child) {
+                *child += 1;
+                if index[next] == usize::MAX {
+                    index[next] = counter;
+                    low[next] = counter;
+                    counter += 1;
+                    stack.push(next);
+                    on_stack[next] = true;
+                    call.push((next, 0));
+                } else if on_stack[next] {
+                    low[node] = low[node].min(index[next]);
+                }
+                continue;
+            }
+            call.pop();
+            if let Some(&(parent, _)) = call.last() {
+                low[parent] = low[parent].min(low[node]);
+            }
+            if low[node] == index[node] {
+                while let Some(member) = stack.pop() {
+                    on_stack[member] = false;
+                    of[member] = count;
+                    if member == node {
+                        break;
+                    }
+                }
+                count += 1;
+            }
+        }
+    }
+    Components { of, count }
+}

@@ -1,0 +1,51 @@
+//! Generalised to state-based Büchi acceptance: each state carries a level
+//! (how many acceptance sets were met, in order, since the last accepting
+//! visit); a state is accepting at the top level.
+
+use std::collections::HashMap;
+
+use super::{Edge, Tgba};
+
+/// A state-based Büchi automaton. Its `tgba` has one acceptance set, the
+/// edges leaving accepting states, so [`Tgba::accepts`] applies to it.
+#[derive(Clone, Debug)]
+pub struct Buchi {
+    pub tgba: Tgba,
+    pub accepting: Vec<bool>,
+}
+
+impl Tgba {
+    pub fn degeneralize(&self) -> Buchi {
+        let n = self.acceptance_sets;
+        let mut ids: HashMap<(usize, usize), usize> = HashMap::from([((0, 0), 0)]);
+        let mut pairs = vec![(0usize, 0usize)];
+        let mut edges = Vec::new();
+        let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];
+        for edge in &self.edges {
+            by_source[edge.from].push(edge);
+        }
+        let mut at = 0;
+        while at < pairs.len() {
+            let (state, level) = pairs[at];
+            for edge in &by_source[state] {
+                let mut next = if level == n { 0 } else { level };
+                while next < n && edge.acceptance >> next & 1 == 1 {
+                    next += 1;
+                }
+                let key = (edge.to, next);
+                let to = *ids.entry(key).or_insert_with(|| {
+                    pairs.push(key);
+                    pairs.len() - 1
+                });
+                edges.push(Edge { from: at, label: edge.label.clone(), to, acceptance: 0 });
+            }
+            at += 1;
+        }
+        let accepting: Vec<bool> = pairs.iter().map(|&(_, level)| level == n).collect();
+        for edge in &mut edges {
+            edge.acceptance = u64::from(accepting[edge.from]);
+        }
+        let states = pairs.iter().map(|&(state, _)| self.states[state]).collect();
+        Buchi { tgba: Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }, accepting }
+    }
+}

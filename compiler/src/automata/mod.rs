@@ -1,0 +1,279 @@
+//! LTL to transition-based generalised Büchi automata (TGBA).
+//!
+//! A tableau translation over the hash-consed store: a state *is* a
+//! formula (the conjunction of what must still hold), so equal obligations
+//! are one state without any extra table. Each state's formula is expanded
+//! into terms: the literals that must hold now, the formulas that must hold
+//! next, and the eventualities (`U`, `F`, `M`) the term postpones. A
+//! transition belongs to acceptance set `i` when it does not postpone
+//! eventuality `i`; a run is accepting when it meets every set infinitely
+//! often, which is when no eventuality is postponed forever.
+//!
+//! Terms are simplified as they are built: contradictory literals drop a
+//! term, and a term implied by a weaker one with no more postponements is
+//! dropped (subsumption).
+
+pub mod accept;
+pub mod degeneralize;
+pub mod output;
+
+use std::collections::HashMap;
+
+use crate::ltl::{Formula, Ltl, Node};
+
+/// An edge label: propositions that must hold and must not hold (by index
+/// into the store's names). Empty means `true`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Label {
+    pub positive: Vec<u32>,
+    pub negative: Vec<u32>,
+}
+
+impl Label {
+    pub fn holds(&self, letter: &[u32]) -> bool {
+        self.positive.iter().all(|p| letter.contains(p)) && self.negative.iter().all(|p| !letter.contains(p))
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Edge {
+    pub from: usize,
+    pub label: Label,
+    pub to: usize,
+    /// Bit `i` set: the edge is in acceptance set `i`.
+    pub acceptance: u64,
+}
+
+/// A TGBA with state 0 initial.
+#[derive(Clone, Debug)]
+pub struct Tgba {
+    /// The obligation each state stands for.
+    pub states: Vec<Formula>,
+    pub edges: Vec<Edge>,
+    /// How many acceptance sets (one per eventuality).
+    pub acceptance_sets: usize,
+    /// Proposition names, by index.
+    pub props: Vec<String>,
+}
+
+/// The most acceptance sets (eventualities) a formula may have.
+pub const MAX_ACCEPTANCE_SETS: usize = 64;
+
+#[derive(Debug, PartialEq)]
+pub enum TranslationError {
+    TooManyEventualities(usize),
+    TooManyStates(usize),
+}
+
+/// One way to satisfy an obligation now.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+struct Term {
+    positive: Vec<u32>,
+    negative: Vec<u32>,
+    next: Vec<Formula>,
+    postponed: u64,
+}
+
+impl Term {
+    fn empty() -> Self {
+        Term { positive: vec![], negative: vec![], next: vec![], postponed: 0 }
+    }
+
+    /// The conjunction of two terms, or `None` if their literals clash.
+    fn and(&self, other: &Term) -> Option<Term> {
+        let positive = merge(&self.positive, &other.positive);
+        let negative = merge(&self.negative, &other.negative);
+        if positive.iter().any(|p| negative.binary_search(p).is_ok()) {
+            return None;
+        }
+        Some(Term {
+            positive,
+            negative,
+            next: merge(&self.next, &other.next),
+            postponed: self.postponed | other.postponed,
+        })
+    }
+
+    /// Whether `self` is implied by `other` with no fewer postponements:
+    /// then `self` adds nothing next to `other`.
+    fn subsumed_by(&self, other: &Term) -> bool {
+        subset(&other.positive, &self.positive)
+            && subset(&other.negative, &self.negative)
+            && subset(&other.next, &self.next)
+            && other.postponed & !self.postponed == 0
+    }
+}
+
+fn merge<T: Ord + Copy>(a: &[T], b: &[T]) -> Vec<T> {
+    let mut out: Vec<T> = a.iter().chain(b).copied().collect();
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+fn subset<T: Ord>(small: &[T], large: &[T]) -> bool {
+    small.iter().all(|x| large.binary_search(x).is_ok())
+}
+
+fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
+    terms.sort();
+    terms.dedup();
+    let mut kept: Vec<Term> = Vec::with_capacity(terms.len());
+    // Fewer requirements first, so subsuming terms are kept before the
+    // terms they subsume.
+    terms.sort_by_key(|t| {
+        t.positive.len() + t.negative.len() + t.next.len() + t.postponed.count_ones() as usize
+    });
+    for term in terms {
+        if !kept.iter().any(|k| term.subsumed_by(k)) {
+            kept.push(term);
+        }
+    }
+    kept.sort();
+    kept
+}
+
+fn product(a: &[Term], b: &[Term]) -> Vec<Term> {
+    let mut out = Vec::new();
+    for x in a {
+        for y in b {
+            if let Some(t) = x.and(y) {
+                out.push(t);
+            }
+        }
+    }
+    simplify(out)
+}
+
+struct Translator<'a> {
+    ltl: &'a mut Ltl,
+    expansions: HashMap<Formula, Vec<Term>>,
+    eventualities: HashMap<Formula, usize>,
+}
+
+impl Translator<'_> {
+    fn eventuality(&mut self, f: Formula) -> Result<u64, TranslationError> {
+        let next = self.eventualities.len();
+        let index = *self.eventualities.entry(f).or_insert(next);
+        if index >= MAX_ACCEPTANCE_SETS {
+            return Err(TranslationError::TooManyEventualities(index + 1));
+        }
+        Ok(1 << index)
+    }
+
+    fn next_term(f: Formula, postponed: u64) -> Term {
+        Term { next: vec![f], postponed, ..Term::empty() }
+    }
+
+    /// The terms of `f`, which must be in negation normal form.
+    fn expand(&mut self, f: Formula) -> Result<Vec<Term>, TranslationError> {
+        if let Some(terms) = self.expansions.get(&f) {
+            return Ok(terms.clone());
+        }
+        let terms = match self.ltl.node(f).clone() {
+            Node::True => vec![Term::empty()],
+            Node::False => vec![],
+            Node::Prop(p) => vec![Term { positive: vec![p], ..Term::empty() }],
+            Node::Not(g) => match *self.ltl.node(g) {
+                Node::Prop(p) => vec![Term { negative: vec![p], ..Term::empty() }],
+                _ => unreachable!("not in negation normal form"),
+            },
+            Node::And(fs) => {
+                let mut acc = vec![Term::empty()];
+                for g in fs {
+                    let terms = self.expand(g)?;
+                    acc = product(&acc, &terms);
+                }
+                acc
+            }
+            Node::Or(fs) => {
+                let mut all = Vec::new();
+                for g in fs {
+                    all.extend(self.expand(g)?);
+                }
+                simplify(all)
+            }
+            Node::Next(g) => vec![Self::next_term(g, 0)],
+            Node::Finally(g) => {
+                let mark = self.eventuality(f)?;
+                let mut all = self.expand(g)?;
+                all.push(Self::next_term(f, mark));
+                simplify(all)
+            }
+            Node::Globally(g) => product(&self.expand(g)?, &[Self::next_term(f, 0)]),
+            Node::Until(a, b) => {
+                let mark = self.eventuality(f)?;
+                let mut all = self.expand(b)?;
+                all.extend(product(&self.expand(a)?, &[Self::next_term(f, mark)]));
+                simplify(all)
+            }
+            Node::WeakUntil(a, b) => {
+                let mut all = self.expand(b)?;
+                all.extend(product(&self.expand(a)?, &[Self::next_term(f, 0)]));
+                simplify(all)
+            }
+            Node::Release(a, b) => {
+                let eb = self.expand(b)?;
+                let mut all = product(&self.expand(a)?, &eb);
+                all.extend(product(&eb, &[Self::next_term(f, 0)]));
+                simplify(all)
+            }
+            Node::StrongRelease(a, b) => {
+                let mark = self.eventuality(f)?;
+                let eb = self.expand(b)?;
+                let mut all = product(&self.expand(a)?, &eb);
+                all.extend(product(&eb, &[Self::next_term(f, mark)]));
+                simplify(all)
+            }
+            Node::Implies(..) | Node::Equiv(..) | Node::Xor(..) => {
+                unreachable!("not in negation normal form")
+            }
+        };
+        self.expansions.insert(f, terms.clone());
+        Ok(terms)
+    }
+}
+
+impl Tgba {
+    /// Translates `f` (any formula of the store; it is put in negation
+    /// normal form first). `max_states` bounds the work.
+    pub fn from_ltl(ltl: &mut Ltl, f: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
+        let initial = ltl.nnf(f);
+        let mut translator = Translator { ltl, expansions: HashMap::new(), eventualities: HashMap::new() };
+        let mut states = vec![initial];
+        let mut index: HashMap<Formula, usize> = HashMap::from([(initial, 0)]);
+        let mut edges = Vec::new();
+        let mut at = 0;
+        while at < states.len() {
+            let terms = translator.expand(states[at])?;
+            for term in terms {
+                let next = translator.ltl.and_all(term.next.iter().copied());
+                let to = match index.get(&next) {
+                    Some(&i) => i,
+                    None => {
+                        if states.len() >= max_states {
+                            return Err(TranslationError::TooManyStates(max_states));
+                        }
+                        states.push(next);
+                        index.insert(next, states.len() - 1);
+                        states.len() - 1
+                    }
+                };
+                let label = Label { positive: term.positive, negative: term.negative };
+                edges.push(Edge { from: at, label, to, acceptance: !term.postponed });
+            }
+            at += 1;
+        }
+        let sets = translator.eventualities.len();
+        let mask = if sets == 64 { u64::MAX } else { (1u64 << sets) - 1 };
+        for edge in &mut edges {
+            edge.acceptance &= mask;
+        }
+        let props = translator.ltl.prop_names().to_vec();
+        Ok(Tgba { states, edges, acceptance_sets: sets, props })
+    }
+
+    pub fn all_sets(&self) -> u64 {
+        if self.acceptance_sets == 64 { u64::MAX } else { (1u64 << self.acceptance_sets) - 1 }
+    }
+}
