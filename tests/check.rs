@@ -177,6 +177,29 @@ fn hostile_input_gives_diagnostics_not_panics() {
 }
 
 #[test]
+fn unusual_but_valid_layouts_check_clean() {
+    let scratch = Scratch::new("layouts");
+    let flat = "world yard {\narea 10 m x 10 m\n}\nskill scan {\ntakes 1 s\n}\nrobot r {\nflies at 1 m/s\ncan scan\n}\n\
+                task explore\ntask inspect\nmission {\neventually explore\n(inspect) or explore\n}\n\
+                strategy explore {\ngo: r does scan\n}\n";
+    scratch
+        .write("commented.dx", "task a\n/* disabled:\ntask b\nmission { eventually b }\n*/\ntask c\nmission {\n    eventually a and c\n}\n")
+        .write("strings.dx", "task explore \"first line\nsecond line\n\nthird\"\nmission {\n    ltl \"G (explore\nU explore)\"\n}\n")
+        .write("flat.dx", flat)
+        .write("cr.dx", flat.replace('\n', "\r"))
+        .write("crlf.dx", flat.replace('\n', "\r\n"))
+        .write("comment_cr.dx", "// a comment\rtask a\rmission {\r    eventually a\r    always eventually a\r}\r");
+    for file in ["commented.dx", "strings.dx", "flat.dx", "cr.dx", "crlf.dx", "comment_cr.dx"] {
+        let output = scratch.check(file);
+        assert_eq!(output.status.code(), Some(0), "{file}: {}", String::from_utf8_lossy(&output.stdout));
+    }
+    // A long file of unindented items stays linear and clean.
+    let many: String = (0..3000).map(|i| format!("skill s{i} {{\ntakes 1 s\n}}\n")).collect();
+    scratch.write("many.dx", many);
+    assert_eq!(scratch.check("many.dx").status.code(), Some(0));
+}
+
+#[test]
 fn unreadable_files_and_bad_usage_exit_2() {
     let scratch = Scratch::new("usage");
     scratch.write("ok.dx", "task a\n").write("dir/x.dx", "task b\n");

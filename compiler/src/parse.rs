@@ -46,7 +46,6 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
 
     let mut parsed = Parsed::default();
     let mut pos = 0;
-    let mut retried = 0;
     loop {
         pos = match skip_trivia(text, pos) {
             Ok(pos) => pos,
@@ -66,30 +65,17 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
         if pos >= text.len() {
             break;
         }
-        // Each item is parsed on its own slice, up to the next line that
-        // starts with a word in its first column, so that work (pest's
-        // error positions among it) stays linear in the file. An item that
-        // really goes on past that line is parsed again on the whole rest.
-        let bound = next_item_line(text, pos);
-        if let Some(offset) = too_deep(&text[pos..bound]) {
+        // Each item is parsed on its own slice of text, up to where the
+        // next item starts (see `item_boundary`), so that work, pest's
+        // error reporting among it, stays linear in the file, and so that a
+        // broken item never swallows the next one.
+        let end = item_boundary(text, pos);
+        if let Some(offset) = too_deep(&text[pos..end]) {
             parsed.diagnostics.push(too_deep_diagnostic(file, pos + offset));
-            pos = bound;
+            pos = end;
             continue;
         }
-        let mut end = bound;
-        let mut result = DexterParser::parse(Rule::item, &text[pos..end]);
-        // Only an item that ran into the end of its slice may go on past
-        // it; retries of the whole rest are capped so that a file of such
-        // items still parses in linear time.
-        let ran_off = result.as_ref().err().is_some_and(|e| error_offset(e) + pos >= end);
-        if ran_off && bound < text.len() && retried + (text.len() - pos) <= 4 * text.len() {
-            retried += text.len() - pos;
-            if too_deep(&text[pos..]).is_none()
-                && let Ok(pairs) = DexterParser::parse(Rule::item, &text[pos..])
-            {
-                (result, end) = (Ok(pairs), text.len());
-            }
-        }
+        let result = DexterParser::parse(Rule::item, &text[pos..end]);
         match result {
             Ok(mut pairs) => {
                 let Some(pair) = pairs.next() else { break };
@@ -109,12 +95,13 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
                 let detailed = DexterParser::parse(Rule::item, &text[pos..end]);
                 dexter_grammar::pest::set_error_detail(false);
                 let Err(error) = detailed else { break };
-                let (diagnostic, error_at) = syntax_error(file, text, pos, end, &error);
+                let diagnostic = syntax_error(file, text, pos, end, &error).0;
                 parsed.diagnostics.push(diagnostic);
                 if let Some(broken) = broken_item(file, text, pos) {
                     parsed.items.push(Item::Broken(broken));
                 }
-                pos = resume_point(text, pos, error_at.max(pos)).max(pos + 1);
+                // The next item starts at the slice's end.
+                pos = end.max(pos + 1);
             }
         }
     }
@@ -165,7 +152,7 @@ fn skip_trivia(text: &str, mut pos: usize) -> Result<usize, usize> {
         if text[pos..].starts_with('\u{FEFF}') {
             pos += '\u{FEFF}'.len_utf8();
         } else if text[pos..].starts_with("//") {
-            pos = text[pos..].find('\n').map_or(text.len(), |i| pos + i);
+            pos = text[pos..].find(['\n', '\r']).map_or(text.len(), |i| pos + i);
         } else if text[pos..].starts_with("/*") {
             match text[pos + 2..].find("*/") {
                 Some(i) => pos += i + 4,
@@ -194,14 +181,71 @@ fn error_offset(error: &dexter_grammar::pest::error::Error<Rule>) -> usize {
     }
 }
 
-/// The start of the first line after the one holding `pos` that starts
-/// with an ASCII letter in its first column, or the end of the text.
-fn next_item_line(text: &str, pos: usize) -> usize {
-    let mut line_start = text[pos..].find('\n').map_or(text.len(), |i| pos + i + 1);
-    while line_start < text.len() && !text[line_start..].starts_with(|c: char| c.is_ascii_alphabetic()) {
-        line_start = text[line_start..].find('\n').map_or(text.len(), |i| line_start + i + 1);
+/// Where the item starting at `start` ends at the latest: the start of the
+/// first later line that begins (after indentation) with an item keyword,
+/// or, outside brackets, with any word in the first column (a misspelt
+/// keyword such as `mision` starts an item too). Strings, comments and
+/// brackets are followed lexically, so a commented-out item or a multi-line
+/// string is no boundary; a line starting with an item keyword ends even an
+/// unterminated string, so that one missing quote costs one item. Lines end
+/// at `\n`, `\r\n` or a lone `\r`.
+fn item_boundary(text: &str, start: usize) -> usize {
+    let bytes = text.as_bytes();
+    let (mut depth, mut in_string, mut in_block) = (0usize, false, false);
+    let mut i = start;
+    while i < bytes.len() {
+        let b = bytes[i];
+        if in_block {
+            if b == b'*' && bytes.get(i + 1) == Some(&b'/') {
+                in_block = false;
+                i += 2;
+                continue;
+            }
+        } else if in_string {
+            match b {
+                b'\\' => i += 1,
+                b'"' => in_string = false,
+                _ => {}
+            }
+        } else {
+            match b {
+                b'"' => in_string = true,
+                b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                    while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
+                        i += 1;
+                    }
+                    continue;
+                }
+                b'/' if bytes.get(i + 1) == Some(&b'*') => {
+                    in_block = true;
+                    i += 2;
+                    continue;
+                }
+                b'{' | b'(' => depth += 1,
+                b'}' | b')' => depth = depth.saturating_sub(1),
+                _ => {}
+            }
+        }
+        let line_break = b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n'));
+        i += 1;
+        if line_break && !in_block && starts_item(text, i, depth == 0 && !in_string) {
+            return i;
+        }
     }
-    line_start
+    text.len()
+}
+
+/// Whether the line starting at `line` starts an item: its first word is
+/// an item keyword, or (when `any_word`) it starts with a word.
+fn starts_item(text: &str, line: usize, any_word: bool) -> bool {
+    let rest = &text[line..];
+    if any_word && rest.starts_with(|c: char| c.is_ascii_alphabetic()) {
+        return true;
+    }
+    let word = rest.trim_start_matches([' ', '\t']);
+    ITEM_KEYWORDS.iter().any(|kw| {
+        word.starts_with(kw) && !word[kw.len()..].starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+    })
 }
 
 /// An opening delimiter in `item` (which starts at `base`) that is never
@@ -223,7 +267,7 @@ fn unclosed(item: &str, base: usize) -> Option<(usize, char)> {
                 }
             }
             b'/' if bytes.get(i + 1) == Some(&b'/') => {
-                while i < bytes.len() && bytes[i] != b'\n' {
+                while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
                     i += 1;
                 }
             }
@@ -257,7 +301,7 @@ fn too_deep(text: &str) -> Option<usize> {
                 }
             }
             b'/' if bytes.get(i + 1) == Some(&b'/') => {
-                while i < bytes.len() && bytes[i] != b'\n' {
+                while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
                     i += 1;
                 }
             }
@@ -276,27 +320,6 @@ fn too_deep(text: &str) -> Option<usize> {
         i += 1;
     }
     None
-}
-
-/// Where to go on after a syntax error at `error_at` in the item that starts
-/// at `item_start`: the first line from the error's own line on, past the
-/// item's start, that starts with a word in its first column. Items start
-/// there in any formatted file, and bodies are indented; a misspelt keyword
-/// (`mision`) is then reported as such instead of being skipped.
-fn resume_point(text: &str, item_start: usize, error_at: usize) -> usize {
-    let error_at = error_at.min(text.len());
-    let mut line_start = text[..error_at].rfind('\n').map_or(0, |i| i + 1);
-    if line_start <= item_start {
-        line_start = text[error_at..].find('\n').map_or(text.len(), |i| error_at + i + 1);
-    }
-    while line_start < text.len() {
-        let line = &text[line_start..];
-        if line.starts_with(|c: char| c.is_ascii_alphabetic()) {
-            return line_start;
-        }
-        line_start = line.find('\n').map_or(text.len(), |i| line_start + i + 1);
-    }
-    text.len()
 }
 
 /// Turns a pest error into a diagnostic in the user's words; also returns
@@ -1034,14 +1057,14 @@ impl Lower<'_> {
         while index < statements.len() {
             let previous = statement_span(&statements[index - 1]);
             let current = statement_span(&statements[index]);
-            if self.text[previous.end..current.start].contains('\n') {
+            if self.text[previous.end..current.start].contains(['\n', '\r']) {
                 index += 1;
                 continue;
             }
             let mut run_end = index + 1;
             while run_end < statements.len() {
                 let (a, b) = (statement_span(&statements[run_end - 1]), statement_span(&statements[run_end]));
-                if self.text[a.end..b.start].contains('\n') {
+                if self.text[a.end..b.start].contains(['\n', '\r']) {
                     break;
                 }
                 run_end += 1;

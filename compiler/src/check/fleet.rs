@@ -103,6 +103,20 @@ impl Checker<'_> {
         Some(q.value as u32)
     }
 
+    /// The names of a list, each once; a repeat is reported (`can a, a`).
+    pub(super) fn once_each<'n>(&mut self, names: &'n [Ident], what: &str) -> Vec<&'n Ident> {
+        let mut kept: Vec<&Ident> = Vec::new();
+        for name in names {
+            match kept.iter().find(|k| k.text == name.text) {
+                Some(first) => {
+                    self.push(said_twice(name.span, first.span, &format!("{what} `{}`", name.text)))
+                }
+                None => kept.push(name),
+            }
+        }
+        kept
+    }
+
     /// At most one of a repeated entry; reports the extra ones.
     pub(super) fn at_most_one<'a, T>(
         &mut self,
@@ -355,11 +369,7 @@ impl Checker<'_> {
                 }
             };
             let mut skills = Vec::new();
-            for (index, skill) in robot.skills.iter().enumerate() {
-                if let Some(first) = robot.skills[..index].iter().find(|s| s.text == skill.text) {
-                    self.push(said_twice(skill.span, first.span, &format!("skill `{}`", skill.text)));
-                    continue;
-                }
+            for skill in self.once_each(&robot.skills, "skill") {
                 if self.names.lookup(skill, Kind::Skill, &mut self.diagnostics).is_some()
                     && let Some(id) = self.skill_id(&skill.text)
                 {

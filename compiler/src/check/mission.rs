@@ -256,7 +256,7 @@ impl Checker<'_> {
         for i in 0..priorities.len() {
             graph.add_node(i);
             for (j, other) in priorities.iter().enumerate() {
-                if classes_overlap(&priorities[i].low, &other.high) {
+                if classes_overlap(&self.model, &priorities[i].low, &other.high) {
                     graph.add_edge(i, j, ());
                 }
             }
@@ -442,10 +442,11 @@ fn mission_word(text: &str) -> Option<(usize, &'static str)> {
 
 /// Whether one task instance can belong to both classes: the same task,
 /// and conditions on each argument's attributes that can hold together.
-fn classes_overlap(a: &TaskClass, b: &TaskClass) -> bool {
+fn classes_overlap(model: &model::Model, a: &TaskClass, b: &TaskClass) -> bool {
     if a.task != b.task {
         return false;
     }
+    let params = &model.tasks[a.task.0 as usize].params;
     // Conditions by (argument position, attribute).
     let mut constraints: Vec<((usize, &str), &model::Condition)> = Vec::new();
     for class in [a, b] {
@@ -455,38 +456,138 @@ fn classes_overlap(a: &TaskClass, b: &TaskClass) -> bool {
         }
     }
     constraints.sort_by(|x, y| x.0.cmp(&y.0));
-    constraints.chunk_by(|x, y| x.0 == y.0).all(|group| satisfiable(group.iter().map(|(_, c)| *c)))
+    constraints.chunk_by(|x, y| x.0 == y.0).all(|group| {
+        let (position, attribute) = group[0].0;
+        let ty = params
+            .get(position)
+            .and_then(|(_, kind)| model.features.iter().find(|f| f.name == *kind))
+            .and_then(|f| f.attributes.iter().find(|x| x.name == attribute))
+            .map(|x| &x.ty);
+        satisfiable(group.iter().map(|(_, c)| *c).collect(), ty)
+    })
 }
 
-/// Whether conditions on one attribute can all hold for some value.
-fn satisfiable<'a>(conditions: impl Iterator<Item = &'a model::Condition> + Clone) -> bool {
-    use crate::model::AttributeValue::Number;
+/// Whether conditions on one attribute of type `ty` (unknown for an
+/// undeclared feature) can all hold for some value.
+fn satisfiable(conditions: Vec<&model::Condition>, ty: Option<&model::AttributeType>) -> bool {
+    use crate::model::AttributeType as T;
+    use crate::model::AttributeValue::{Bool, Number, Variant};
     use crate::syntax::CompareOp::*;
-    let (mut low, mut high) = ((f64::NEG_INFINITY, true), (f64::INFINITY, true)); // (bound, inclusive)
-    for c in conditions.clone() {
-        match (c.op, &c.value) {
-            (Eq, value) => {
-                // Every other condition must accept this value.
-                return conditions.clone().all(|other| holds(other, value));
-            }
-            (Lt | Le, Number(x)) if *x < high.0 || (*x == high.0 && c.op == Lt) => high = (*x, c.op == Le),
-            (Gt | Ge, Number(x)) if *x > low.0 || (*x == low.0 && c.op == Gt) => low = (*x, c.op == Ge),
+    let all_hold = |v: &model::AttributeValue| conditions.iter().all(|c| holds(c, v));
+    // Finite domains: try every value.
+    match ty {
+        Some(T::Enum(variants)) => return variants.iter().any(|v| all_hold(&Variant(v.clone()))),
+        Some(T::Bool) => return [true, false].iter().any(|b| all_hold(&Bool(*b))),
+        _ => {}
+    }
+    if let Some(c) = conditions.iter().find(|c| c.op == Eq) {
+        return all_hold(&c.value);
+    }
+    // Numbers: the interval the bounds leave, then its whole numbers for
+    // `int`, then `!=` on a single remaining value.
+    let (mut low, mut low_open, mut high, mut high_open) = (f64::NEG_INFINITY, false, f64::INFINITY, false);
+    for c in &conditions {
+        let Number(x) = c.value else { continue };
+        match c.op {
+            Gt | Ge if x > low || (same(x, low) && c.op == Gt) => (low, low_open) = (x, c.op == Gt),
+            Lt | Le if x < high || (same(x, high) && c.op == Lt) => (high, high_open) = (x, c.op == Lt),
             _ => {}
         }
     }
-    low.0 < high.0 || (low.0 == high.0 && low.1 && high.1)
+    if matches!(ty, Some(T::Int)) {
+        let first = if low_open { (low + 1.0).floor() } else { low.ceil() };
+        let first = if same(first, low) && low_open { first + 1.0 } else { first };
+        let last = if high_open { (high - 1.0).ceil() } else { high.floor() };
+        let last = if same(last, high) && high_open { last - 1.0 } else { last };
+        if first > last && !same(first, last) {
+            return false;
+        }
+        if same(first, last) {
+            return all_hold(&Number(first));
+        }
+        return true;
+    }
+    if same(low, high) {
+        return !low_open && !high_open && all_hold(&Number(low));
+    }
+    low < high
+}
+
+/// Equal up to rounding: unit conversions make `4.1 min` 245.99999999999997 s.
+fn same(a: f64, b: f64) -> bool {
+    a == b || (a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0))
 }
 
 fn holds(condition: &model::Condition, value: &model::AttributeValue) -> bool {
     use crate::model::AttributeValue::Number;
     use crate::syntax::CompareOp::*;
     match (condition.op, &condition.value, value) {
+        (Eq, Number(x), Number(v)) => same(*v, *x),
+        (Ne, Number(x), Number(v)) => !same(*v, *x),
         (Eq, expected, v) => expected == v,
         (Ne, expected, v) => expected != v,
-        (Lt, Number(x), Number(v)) => v < x,
-        (Le, Number(x), Number(v)) => v <= x,
-        (Gt, Number(x), Number(v)) => v > x,
-        (Ge, Number(x), Number(v)) => v >= x,
+        (Lt, Number(x), Number(v)) => v < x && !same(*v, *x),
+        (Le, Number(x), Number(v)) => v <= x || same(*v, *x),
+        (Gt, Number(x), Number(v)) => v > x && !same(*v, *x),
+        (Ge, Number(x), Number(v)) => v >= x || same(*v, *x),
         _ => true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{AttributeType, AttributeValue, Condition};
+    use crate::syntax::CompareOp;
+    use proptest::prelude::*;
+
+    fn op() -> impl Strategy<Value = CompareOp> {
+        prop::sample::select(vec![
+            CompareOp::Eq,
+            CompareOp::Ne,
+            CompareOp::Lt,
+            CompareOp::Le,
+            CompareOp::Gt,
+            CompareOp::Ge,
+        ])
+    }
+
+    fn condition(op: CompareOp, value: AttributeValue) -> Condition {
+        Condition { var: "x".into(), attribute: "n".into(), op, value }
+    }
+
+    proptest! {
+        /// Against brute force: some whole number in -10..=10 meets them all
+        /// (thresholds lie in -3..=3, so a wider search finds nothing new).
+        #[test]
+        fn whole_number_conditions(cs in proptest::collection::vec((op(), -3..=3i32), 0..5)) {
+            let conditions: Vec<Condition> =
+                cs.iter().map(|(op, x)| condition(*op, AttributeValue::Number(*x as f64))).collect();
+            let brute = (-10..=10).any(|v| conditions.iter().all(|c| holds(c, &AttributeValue::Number(v as f64))));
+            prop_assert_eq!(satisfiable(conditions.iter().collect(), Some(&AttributeType::Int)), brute);
+        }
+
+        /// Against brute force over the enumeration's values.
+        #[test]
+        fn enumeration_conditions(cs in proptest::collection::vec((any::<bool>(), 0..3usize), 0..4)) {
+            let names = ["small", "medium", "large"];
+            let conditions: Vec<Condition> = cs
+                .iter()
+                .map(|(eq, i)| {
+                    let op = if *eq { CompareOp::Eq } else { CompareOp::Ne };
+                    condition(op, AttributeValue::Variant(names[*i].into()))
+                })
+                .collect();
+            let brute = names.iter().any(|n| conditions.iter().all(|c| holds(c, &AttributeValue::Variant((*n).into()))));
+            let ty = AttributeType::Enum(names.iter().map(|n| n.to_string()).collect());
+            prop_assert_eq!(satisfiable(conditions.iter().collect(), Some(&ty)), brute);
+        }
+    }
+
+    #[test]
+    fn unit_conversions_compare_equal() {
+        let minutes = condition(CompareOp::Eq, AttributeValue::Number(4.1 * 60.0));
+        let seconds = condition(CompareOp::Eq, AttributeValue::Number(246.0));
+        assert!(satisfiable(vec![&minutes, &seconds], Some(&AttributeType::Duration)));
     }
 }

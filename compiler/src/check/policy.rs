@@ -50,7 +50,11 @@ impl Checker<'_> {
                         continue;
                     }
                     said.push((kind, span));
-                    let modules: Vec<Module> = modules.iter().filter_map(|m| self.module(m)).collect();
+                    let modules: Vec<Module> = self
+                        .once_each(modules, "module")
+                        .into_iter()
+                        .filter_map(|m| self.module(m))
+                        .collect();
                     if let Some(slot) = out.events.iter_mut().find(|(k, _)| *k == kind) {
                         slot.1 = modules;
                     }
@@ -61,7 +65,8 @@ impl Checker<'_> {
                         continue;
                     }
                     verify_span = Some(*span);
-                    out.verify = gates.iter().filter_map(|g| self.gate(g)).collect();
+                    out.verify =
+                        self.once_each(gates, "gate").into_iter().filter_map(|g| self.gate(g)).collect();
                 }
                 PolicyEntry::Budget { queries, span } => {
                     if let Some(first) = budget_span {

@@ -23,7 +23,7 @@ impl Checker<'_> {
 
     fn strategy(&mut self, strategy: &syntax::Strategy) -> Option<model::Strategy> {
         let (task_id, vars) = self.binding_task_ref(&strategy.task)?;
-        for need in &strategy.needs {
+        for need in self.once_each(&strategy.needs, "feature") {
             self.feature_kind(need);
         }
 
