@@ -387,7 +387,14 @@ fn syntax_error(
         }
     }
     let found = found_at(text, at);
-    let span = Span::new(file, at, at + found.len().max(if at < text.len() { 1 } else { 0 }));
+    let span = if found.is_empty() {
+        // At the end: point just after the last thing written, not past
+        // trailing blank lines.
+        let last = item_start + text[item_start..at.min(text.len())].trim_end().len();
+        Span::new(file, last, last)
+    } else {
+        Span::new(file, at, at + found.len())
+    };
     let found_words = if found.is_empty() {
         "the end of the file".to_string()
     } else if found.chars().any(char::is_control) {
@@ -403,6 +410,7 @@ fn syntax_error(
     let label = match expected.as_slice() {
         [only] if only == AN_ITEM => "expected an item keyword".to_string(),
         [only] => format!("expected {only}"),
+        _ if found.is_empty() => "the text ends here".to_string(),
         _ => format!("unexpected {found_words}"),
     };
     let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
