@@ -203,6 +203,10 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
             eprintln!("error: the automaton has more than {n} states");
             return ExitCode::from(1);
         }
+        Err(TranslationError::TooManyTerms(n)) => {
+            eprintln!("error: a state expands into more than {n} terms; the formula is too large for now");
+            return ExitCode::from(1);
+        }
         Err(TranslationError::TooManyEventualities(n)) => {
             eprintln!("error: {n} eventualities; at most 64 are supported");
             return ExitCode::from(1);

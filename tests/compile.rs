@@ -46,3 +46,29 @@ fn compile_exit_codes() {
     assert_eq!(dexterc(&["compile", "missing.dx", "--emit", "ltl"]).status.code(), Some(2));
     assert_eq!(dexterc(&["compile", "missions/examples/hello.dx", "--emit", "nba"]).status.code(), Some(2));
 }
+
+#[test]
+fn ltl_translation_outputs() {
+    let hoa = dexterc(&["ltl", "G (p0 -> F p1)"]);
+    assert_eq!(hoa.status.code(), Some(0));
+    insta::assert_snapshot!("ltl_response.hoa", String::from_utf8(hoa.stdout).unwrap());
+    let ba = dexterc(&["ltl", "G (p0 -> F p1)", "--ba"]);
+    insta::assert_snapshot!("ltl_response.ba.hoa", String::from_utf8(ba.stdout).unwrap());
+    let dot = dexterc(&["ltl", "a U b", "--emit", "dot"]);
+    assert!(String::from_utf8(dot.stdout).unwrap().starts_with("digraph automaton {"));
+    let stats = String::from_utf8(dexterc(&["ltl", "GFa & GFb", "--emit", "stats"]).stdout).unwrap();
+    assert!(stats.contains("2 acceptance sets"), "{stats}");
+}
+
+#[test]
+fn ltl_translation_refuses_bad_and_huge_formulas() {
+    for bad in ["", "G (a", "a U", "a $ b"] {
+        let output = dexterc(&["ltl", bad]);
+        assert_eq!(output.status.code(), Some(1), "{bad}");
+        assert!(String::from_utf8_lossy(&output.stderr).contains("E0603"), "{bad}");
+    }
+    let huge: Vec<String> = (0..70).map(|i| format!("F p{i}")).collect();
+    let output = dexterc(&["ltl", &huge.join(" & "), "--emit", "stats"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("too large"));
+}

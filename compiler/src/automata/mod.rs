@@ -63,7 +63,12 @@ pub const MAX_ACCEPTANCE_SETS: usize = 64;
 pub enum TranslationError {
     TooManyEventualities(usize),
     TooManyStates(usize),
+    /// One state's obligations expand into more than this many terms.
+    TooManyTerms(usize),
 }
+
+/// The most terms one expansion may produce before translation gives up.
+pub const MAX_TERMS: usize = 100_000;
 
 /// One way to satisfy an obligation now.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -115,9 +120,16 @@ fn subset<T: Ord>(small: &[T], large: &[T]) -> bool {
     small.iter().all(|x| large.binary_search(x).is_ok())
 }
 
+/// Above this many terms, subsumption (quadratic) is skipped: duplicates
+/// are still removed, and the automaton stays correct, only larger.
+const SUBSUMPTION_LIMIT: usize = 2048;
+
 fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
     terms.sort();
     terms.dedup();
+    if terms.len() > SUBSUMPTION_LIMIT {
+        return terms;
+    }
     let mut kept: Vec<Term> = Vec::with_capacity(terms.len());
     // Fewer requirements first, so subsuming terms are kept before the
     // terms they subsume.
@@ -133,7 +145,10 @@ fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
     kept
 }
 
-fn product(a: &[Term], b: &[Term]) -> Vec<Term> {
+fn product(a: &[Term], b: &[Term]) -> Result<Vec<Term>, TranslationError> {
+    if a.len().saturating_mul(b.len()) > MAX_TERMS {
+        return Err(TranslationError::TooManyTerms(MAX_TERMS));
+    }
     let mut out = Vec::new();
     for x in a {
         for y in b {
@@ -142,7 +157,7 @@ fn product(a: &[Term], b: &[Term]) -> Vec<Term> {
             }
         }
     }
-    simplify(out)
+    Ok(simplify(out))
 }
 
 struct Translator<'a> {
@@ -182,7 +197,7 @@ impl Translator<'_> {
                 let mut acc = vec![Term::empty()];
                 for g in fs {
                     let terms = self.expand(g)?;
-                    acc = product(&acc, &terms);
+                    acc = product(&acc, &terms)?;
                 }
                 acc
             }
@@ -200,29 +215,29 @@ impl Translator<'_> {
                 all.push(Self::next_term(f, mark));
                 simplify(all)
             }
-            Node::Globally(g) => product(&self.expand(g)?, &[Self::next_term(f, 0)]),
+            Node::Globally(g) => product(&self.expand(g)?, &[Self::next_term(f, 0)])?,
             Node::Until(a, b) => {
                 let mark = self.eventuality(f)?;
                 let mut all = self.expand(b)?;
-                all.extend(product(&self.expand(a)?, &[Self::next_term(f, mark)]));
+                all.extend(product(&self.expand(a)?, &[Self::next_term(f, mark)])?);
                 simplify(all)
             }
             Node::WeakUntil(a, b) => {
                 let mut all = self.expand(b)?;
-                all.extend(product(&self.expand(a)?, &[Self::next_term(f, 0)]));
+                all.extend(product(&self.expand(a)?, &[Self::next_term(f, 0)])?);
                 simplify(all)
             }
             Node::Release(a, b) => {
                 let eb = self.expand(b)?;
-                let mut all = product(&self.expand(a)?, &eb);
-                all.extend(product(&eb, &[Self::next_term(f, 0)]));
+                let mut all = product(&self.expand(a)?, &eb)?;
+                all.extend(product(&eb, &[Self::next_term(f, 0)])?);
                 simplify(all)
             }
             Node::StrongRelease(a, b) => {
                 let mark = self.eventuality(f)?;
                 let eb = self.expand(b)?;
-                let mut all = product(&self.expand(a)?, &eb);
-                all.extend(product(&eb, &[Self::next_term(f, mark)]));
+                let mut all = product(&self.expand(a)?, &eb)?;
+                all.extend(product(&eb, &[Self::next_term(f, mark)])?);
                 simplify(all)
             }
             Node::Implies(..) | Node::Equiv(..) | Node::Xor(..) => {
