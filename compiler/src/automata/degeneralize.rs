@@ -1,6 +1,7 @@
 //! Generalised to state-based Büchi acceptance: each state carries a level
 //! (how many acceptance sets were met, in order, since the last accepting
-//! visit); a state is accepting at the top level.
+//! visit); a state is accepting at the top level. Bisimilar states are
+//! merged afterwards.
 
 use std::collections::HashMap;
 
@@ -15,10 +16,24 @@ pub struct Buchi {
 }
 
 impl Tgba {
+    /// The smaller of the two constructions that start the initial state at
+    /// the bottom or at the top level.
     pub fn degeneralize(&self) -> Buchi {
+        let low = self.degeneralize_from(0);
+        if self.acceptance_sets == 0 {
+            return low;
+        }
+        let high = self.degeneralize_from(self.acceptance_sets);
+        if high.tgba.states.len() <= low.tgba.states.len() { high } else { low }
+    }
+
+    fn degeneralize_from(&self, initial_level: usize) -> Buchi {
         let n = self.acceptance_sets;
-        let mut ids: HashMap<(usize, usize), usize> = HashMap::from([((0, 0), 0)]);
-        let mut pairs = vec![(0usize, 0usize)];
+        // The initial level changes no run's acceptance; starting at the
+        // top (as if acceptance had just been seen) often makes the initial
+        // state one that runs come back to, saving a copy of it.
+        let mut ids: HashMap<(usize, usize), usize> = HashMap::from([((0, initial_level), 0)]);
+        let mut pairs = vec![(0usize, initial_level)];
         let mut edges = Vec::new();
         let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];
         for edge in &self.edges {
@@ -45,7 +60,15 @@ impl Tgba {
         for edge in &mut edges {
             edge.acceptance = u64::from(accepting[edge.from]);
         }
+        // An accepting state without edges keeps its flag through the
+        // reduction only by its edges; such a state accepts nothing anyway.
         let states = pairs.iter().map(|&(state, _)| self.states[state]).collect();
-        Buchi { tgba: Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }, accepting }
+        let tgba = Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }.reduce();
+        // Edge marks are the source's acceptance, so reduction kept them.
+        let mut accepting = vec![false; tgba.states.len()];
+        for edge in &tgba.edges {
+            accepting[edge.from] |= edge.acceptance == 1;
+        }
+        Buchi { tgba, accepting }
     }
 }

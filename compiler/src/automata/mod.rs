@@ -16,6 +16,7 @@
 pub mod accept;
 pub mod degeneralize;
 pub mod output;
+pub mod reduce;
 
 use std::collections::HashMap;
 
@@ -285,7 +286,7 @@ impl Tgba {
             edge.acceptance &= mask;
         }
         let props = translator.ltl.prop_names().to_vec();
-        Ok(Tgba { states, edges, acceptance_sets: sets, props })
+        Ok(Tgba { states, edges, acceptance_sets: sets, props }.reduce())
     }
 
     pub fn all_sets(&self) -> u64 {
