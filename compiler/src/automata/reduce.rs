@@ -7,6 +7,9 @@ use std::collections::HashMap;
 
 use super::{Edge, Label, Tgba};
 
+/// A state's class and its outgoing edges (label, marks, target class).
+type Signature = (usize, Vec<(Label, u64, usize)>);
+
 impl Tgba {
     /// The automaton with bisimilar states merged and repeated edges
     /// dropped; state 0 stays initial.
@@ -20,7 +23,7 @@ impl Tgba {
         let mut classes = 1;
         loop {
             // A state's signature: its class and its edges in class terms.
-            let mut ids: HashMap<(usize, Vec<(Label, u64, usize)>), usize> = HashMap::new();
+            let mut ids: HashMap<Signature, usize> = HashMap::new();
             let mut next = vec![0usize; n];
             for state in 0..n {
                 let mut signature: Vec<(Label, u64, usize)> =
