@@ -78,11 +78,23 @@ struct Term {
     negative: Vec<u32>,
     next: Vec<Formula>,
     postponed: u64,
+    /// A Bloom filter of the three sets, so that most failed subsumption
+    /// tests fail on one word: a set is never a subset of another unless
+    /// its bits are. Always [`Term::masked`].
+    mask: u64,
 }
 
 impl Term {
     fn empty() -> Self {
-        Term { positive: vec![], negative: vec![], next: vec![], postponed: 0 }
+        Term { positive: vec![], negative: vec![], next: vec![], postponed: 0, mask: 0 }
+    }
+
+    fn masked(mut self) -> Self {
+        let bit = |offset: u32, width: u32, value: u32| 1u64 << (offset + value % width);
+        self.mask = self.positive.iter().fold(0, |m, &p| m | bit(0, 21, p))
+            | self.negative.iter().fold(0, |m, &p| m | bit(21, 21, p))
+            | self.next.iter().fold(0, |m, f| m | bit(42, 22, f.index()));
+        self
     }
 
     /// The conjunction of two terms, or `None` if their literals clash.
@@ -97,16 +109,18 @@ impl Term {
             negative,
             next: merge(&self.next, &other.next),
             postponed: self.postponed | other.postponed,
+            mask: self.mask | other.mask,
         })
     }
 
     /// Whether `self` is implied by `other` with no fewer postponements:
     /// then `self` adds nothing next to `other`.
     fn subsumed_by(&self, other: &Term) -> bool {
-        subset(&other.positive, &self.positive)
+        other.mask & !self.mask == 0
+            && other.postponed & !self.postponed == 0
+            && subset(&other.positive, &self.positive)
             && subset(&other.negative, &self.negative)
             && subset(&other.next, &self.next)
-            && other.postponed & !self.postponed == 0
     }
 }
 
@@ -178,7 +192,7 @@ impl Translator<'_> {
     }
 
     fn next_term(f: Formula, postponed: u64) -> Term {
-        Term { next: vec![f], postponed, ..Term::empty() }
+        Term { next: vec![f], postponed, ..Term::empty() }.masked()
     }
 
     /// The terms of `f`, which must be in negation normal form.
@@ -189,9 +203,9 @@ impl Translator<'_> {
         let terms = match self.ltl.node(f).clone() {
             Node::True => vec![Term::empty()],
             Node::False => vec![],
-            Node::Prop(p) => vec![Term { positive: vec![p], ..Term::empty() }],
+            Node::Prop(p) => vec![Term { positive: vec![p], ..Term::empty() }.masked()],
             Node::Not(g) => match *self.ltl.node(g) {
-                Node::Prop(p) => vec![Term { negative: vec![p], ..Term::empty() }],
+                Node::Prop(p) => vec![Term { negative: vec![p], ..Term::empty() }.masked()],
                 _ => unreachable!("not in negation normal form"),
             },
             Node::And(fs) => {

@@ -19,6 +19,13 @@ pub use parse::{BinaryOp, Expr, ExprKind, LtlError, UnaryOp};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Formula(u32);
 
+impl Formula {
+    /// The formula's position in its store (stable for the store's life).
+    pub fn index(self) -> u32 {
+        self.0
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum Node {
     True,
