@@ -207,8 +207,8 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
             eprintln!("error: a state expands into more than {n} terms; the formula is too large for now");
             return ExitCode::from(1);
         }
-        Err(TranslationError::TooManyEventualities(n)) => {
-            eprintln!("error: {n} eventualities; at most 64 are supported");
+        Err(TranslationError::TooManyEventualities(_)) => {
+            eprintln!("error: more than 64 eventualities (U, F, M); at most 64 are supported");
             return ExitCode::from(1);
         }
     };
@@ -223,7 +223,10 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
         },
         AutomatonEmit::Dot => {
             let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
-            automaton.to_dot(&names)
+            match &buchi {
+                Some(b) => b.to_dot(&names),
+                None => tgba.to_dot(&names),
+            }
         }
         AutomatonEmit::Stats => {
             let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };

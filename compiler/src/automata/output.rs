@@ -22,13 +22,19 @@ fn marks(acceptance: u64, sets: usize) -> String {
     if list.is_empty() { String::new() } else { format!(" {{{}}}", list.join(" ")) }
 }
 
+/// A HOA string's contents: `"` and `\` escaped, line breaks as spaces
+/// (HOA strings may not span lines in the tools that read them).
+fn hoa_escape(text: &str) -> String {
+    text.replace('\\', "\\\\").replace('"', "\\\"").replace(['\n', '\r'], " ")
+}
+
 fn header(out: &mut String, tgba: &Tgba, name: &str) {
     out.push_str("HOA: v1\n");
-    out.push_str(&format!("name: \"{}\"\n", name.replace('\\', "\\\\").replace('"', "\\\"")));
+    out.push_str(&format!("name: \"{}\"\n", hoa_escape(name)));
     out.push_str(&format!("States: {}\nStart: 0\n", tgba.states.len()));
     out.push_str(&format!("AP: {}", tgba.props.len()));
     for p in &tgba.props {
-        out.push_str(&format!(" \"{}\"", p.replace('\\', "\\\\").replace('"', "\\\"")));
+        out.push_str(&format!(" \"{}\"", hoa_escape(p)));
     }
     out.push('\n');
 }
@@ -63,22 +69,25 @@ impl Tgba {
 
     /// DOT, states named by the obligation they stand for.
     pub fn to_dot(&self, state_names: &[String]) -> String {
-        let mut out = String::from(
-            "digraph automaton {\n  rankdir=LR;\n  node [shape=circle];\n  init [shape=point];\n  init -> 0;\n",
-        );
+        self.dot(state_names, None)
+    }
+
+    fn dot(&self, state_names: &[String], accepting: Option<&[bool]>) -> String {
+        let mut out = String::from("digraph automaton {\n  rankdir=LR;\n  node [shape=circle];\n");
+        out.push_str("  init [shape=point];\n  init -> 0;\n");
         for (i, name) in state_names.iter().enumerate() {
-            out.push_str(&format!("  {i} [label=\"{i}\", tooltip=\"{}\"];\n", name.replace('"', "\\\"")));
+            let shape = if accepting.is_some_and(|a| a[i]) { ", shape=doublecircle" } else { "" };
+            out.push_str(&format!("  {i} [label=\"{i}\", tooltip=\"{}\"{shape}];\n", dot_escape(name)));
         }
         for edge in &self.edges {
-            let label = self.label_text(&edge.label);
-            let acc = marks(edge.acceptance, self.acceptance_sets);
-            out.push_str(&format!(
-                "  {} -> {} [label=\"{}{}\"];\n",
-                edge.from,
-                edge.to,
-                label.replace('"', "\\\""),
-                acc
-            ));
+            let label = dot_escape(&self.label_text(&edge.label));
+            // State-based acceptance is drawn on the states, not the edges.
+            let acc = if accepting.is_some() {
+                String::new()
+            } else {
+                marks(edge.acceptance, self.acceptance_sets)
+            };
+            out.push_str(&format!("  {} -> {} [label=\"{label}{acc}\"];\n", edge.from, edge.to));
         }
         out.push_str("}\n");
         out
@@ -92,7 +101,16 @@ impl Tgba {
     }
 }
 
+fn dot_escape(text: &str) -> String {
+    text.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+}
+
 impl Buchi {
+    /// DOT with accepting states drawn as double circles.
+    pub fn to_dot(&self, state_names: &[String]) -> String {
+        self.tgba.dot(state_names, Some(&self.accepting))
+    }
+
     /// HOA with state-based Büchi acceptance.
     pub fn to_hoa(&self, name: &str) -> String {
         let mut out = String::new();

@@ -100,6 +100,11 @@ impl Lower<'_> {
             name.push('_');
             name.push_str(&condition_name(c));
         }
+        // A task may be called like an observation (`task obs_fire`): the
+        // observation then gets a longer name, never a shared proposition.
+        while self.model.tasks.iter().any(|t| t.name == name) {
+            name.push('_');
+        }
         if !self.propositions.iter().any(|p| p.name == name) {
             let kind = PropKind::Observation { feature: feature.to_string(), condition };
             self.propositions.push(Proposition { name: name.clone(), kind, span });
@@ -164,7 +169,8 @@ fn condition_name(c: &Condition) -> String {
     };
     let value = match &c.value {
         AttributeValue::Bool(b) => b.to_string(),
-        AttributeValue::Number(x) => x.to_string(),
+        // `-3.5` as `neg3.5`, so the name needs no quotes.
+        AttributeValue::Number(x) => x.to_string().replace('-', "neg"),
         AttributeValue::Variant(v) => v.clone(),
     };
     format!("{}_{op}_{value}", c.attribute)

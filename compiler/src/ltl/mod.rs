@@ -187,6 +187,21 @@ impl Ltl {
         if flat.iter().any(|&f| matches!(self.node(f), Node::Not(g) if flat.binary_search(g).is_ok())) {
             return zero;
         }
+        // Absorption by `G`: `G x` implies `x`, and `G F y` implies `F y`.
+        // So `x & G x = G x`, `F y & G F y = G F y`; dually `x | G x = x`,
+        // `F y | G F y = F y`.
+        let implied_by_globally =
+            |ltl: &Self, f: Formula, g: Formula| matches!(*ltl.node(g), Node::Globally(x) if x == f);
+        let before = flat.clone();
+        flat.retain(|&f| {
+            let strong = before.iter().any(|&g| g != f && implied_by_globally(self, f, g));
+            // In a conjunction drop the weaker operand, in a disjunction the stronger.
+            if is_and {
+                !strong
+            } else {
+                !before.iter().any(|&weak| weak != f && implied_by_globally(self, weak, f))
+            }
+        });
         match flat.len() {
             0 => unit,
             1 => flat[0],
@@ -490,16 +505,19 @@ impl Ltl {
 }
 
 /// A proposition as Spot reads it back: bare when it is a plain word that
-/// is no operator and would not be split (`Fire` would read as `F ire`).
+/// is no operator and would not be split (`Fire` would read as `F ire`),
+/// else quoted with `"` and `\` escaped.
 fn write_prop(name: &str, out: &mut String) {
     let plain = name.starts_with(|c: char| c.is_ascii_lowercase() || c == '_')
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.')
-        && !matches!(name, "true" | "false" | "xor");
+        && !name.eq_ignore_ascii_case("true")
+        && !name.eq_ignore_ascii_case("false")
+        && name != "xor";
     if plain {
         out.push_str(name);
     } else {
         out.push('"');
-        out.push_str(name);
+        out.push_str(&name.replace('\\', "\\\\").replace('"', "\\\""));
         out.push('"');
     }
 }

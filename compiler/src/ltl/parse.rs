@@ -5,9 +5,11 @@
 //! `! X F G`. Aliases: `||` `\/` for `|`, `&&` `/\` for `&`, `=>` `-->` for
 //! `->`, `<=>` `<-->` for `<->`, `^` for `xor`, `[]` for `G`, `<>` for `F`,
 //! `V` for `R`, `1`/`0` for `true`/`false`, `~` for `!`. Propositions are
-//! words (`fire`, `p1`, `ext_sf`) or double-quoted strings. As in Spot, a
-//! word made of `F`/`G`/`X` letters in front of a lowercase letter or a
-//! digit is those operators applied to the rest: `GFp1` is `G F p1`.
+//! words (`fire`, `p1`, `ext_sf`) or double-quoted strings (with `\"` and
+//! `\\` escapes). As in Spot, `F`, `G` and `X` letters glued in front of a
+//! word are operators (`GFp1` is `G F p1`, `FOO` is `F OO`), except the one
+//! right before a digit, which starts a proposition (`X1`, `FG0` is
+//! `F G0`); `true`/`false` are constants in any case.
 
 use crate::parse::MAX_NESTING;
 
@@ -115,21 +117,43 @@ fn lex(text: &str) -> Result<Vec<(usize, usize, Token)>, LtlError> {
         if c.is_ascii_whitespace() {
             i += 1;
         } else if c == b'"' {
-            let close = text[i + 1..]
-                .find('"')
-                .ok_or_else(|| LtlError::syntax(i, "unterminated quoted proposition".into()))?;
-            tokens.push((i, i + close + 2, Token::Quoted(text[i + 1..i + 1 + close].to_string())));
-            i += close + 2;
+            let mut name = String::new();
+            let mut j = i + 1;
+            loop {
+                match bytes.get(j) {
+                    None => return Err(LtlError::syntax(i, "unterminated quoted proposition".into())),
+                    Some(b'"') => break,
+                    Some(b'\\') if matches!(bytes.get(j + 1), Some(b'"' | b'\\')) => {
+                        name.push(bytes[j + 1] as char);
+                        j += 2;
+                    }
+                    Some(_) => {
+                        let ch = text[j..].chars().next().unwrap_or('?');
+                        name.push(ch);
+                        j += ch.len_utf8();
+                    }
+                }
+            }
+            tokens.push((i, j + 1, Token::Quoted(name)));
+            i = j + 1;
         } else if c.is_ascii_alphanumeric() || c == b'_' {
             let len = text[i..]
                 .find(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_' || ch == '.'))
                 .unwrap_or(text.len() - i);
             let word = &text[i..i + len];
-            // `GFp` is `G F p`: operator letters glued in front of a word
-            // that goes on with a lowercase letter, a digit or `_`.
-            let ops = word.bytes().take_while(|b| matches!(b, b'F' | b'G' | b'X')).count();
+            // `GFp` is `G F p`: operator letters glued in front of a word,
+            // but the one right before a digit starts a proposition (`X1`).
+            let wb = word.as_bytes();
+            let mut ops = 0;
+            while ops < wb.len()
+                && matches!(wb[ops], b'F' | b'G' | b'X')
+                && !wb.get(ops + 1).is_some_and(|b| b.is_ascii_digit())
+            {
+                ops += 1;
+            }
             let rest = &word[ops..];
-            let glued = ops > 0 && (rest.is_empty() || rest.starts_with(|ch: char| !ch.is_ascii_uppercase()));
+            let constant = word.eq_ignore_ascii_case("true") || word.eq_ignore_ascii_case("false");
+            let glued = ops > 0 && !constant;
             if glued {
                 for k in 0..ops {
                     tokens.push((i + k, i + k + 1, Token::Word(word[k..k + 1].to_string())));
@@ -291,8 +315,12 @@ impl Parser {
                 self.pos += 1;
                 Ok(Expr { start, end: close, ..inner })
             }
-            Token::Word(w) if w == "true" || w == "1" => Ok(node(ExprKind::Bool(true), start, end)),
-            Token::Word(w) if w == "false" || w == "0" => Ok(node(ExprKind::Bool(false), start, end)),
+            Token::Word(w) if w.eq_ignore_ascii_case("true") || w == "1" => {
+                Ok(node(ExprKind::Bool(true), start, end))
+            }
+            Token::Word(w) if w.eq_ignore_ascii_case("false") || w == "0" => {
+                Ok(node(ExprKind::Bool(false), start, end))
+            }
             Token::Word(w) if matches!(w.as_str(), "U" | "R" | "V" | "W" | "M" | "xor") => {
                 Err(LtlError::syntax(start, format!("expected a formula before `{w}`")))
             }
@@ -340,7 +368,10 @@ mod tests {
         assert_eq!(tree("[]<> a && b"), "And(Globally(Finally(a)), b)");
         assert_eq!(tree("\"F oo\" V 1"), "Release(F oo, true)");
         assert_eq!(tree("Fire"), "Finally(ire)");
-        assert_eq!(tree("FOO & Go"), "And(FOO, Globally(o))");
+        assert_eq!(tree("FOO & Go"), "And(Finally(OO), Globally(o))");
+        assert_eq!(tree("X1 | FG0"), "Or(X1, Finally(G0))");
+        assert_eq!(tree("TRUE U False"), "Until(true, false)");
+        assert_eq!(tree(r#""a\"b" & "c\\d""#), r#"And(a"b, c\d)"#);
         assert_eq!(tree("ext_sf & ext.lf"), "And(ext_sf, ext.lf)");
     }
 
