@@ -172,3 +172,16 @@ fn every_benchmark_formula_parses_and_round_trips() {
     }
     assert!(count > 100, "{count} formulas");
 }
+
+#[test]
+fn absorption_keeps_conjunctions_of_recurrences_small() {
+    let mut ltl = Ltl::new();
+    let text: Vec<String> = (0..12).map(|i| format!("G F p{i}")).collect();
+    let f = ltl.parse(&text.join(" & ")).unwrap();
+    let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
+    assert_eq!((tgba.states.len(), tgba.acceptance_sets), (1, 12));
+    let f = ltl.parse("F a & G F a").unwrap();
+    assert_eq!(ltl.display(f), "G F a");
+    let f = ltl.parse("a | G a").unwrap();
+    assert_eq!(ltl.display(f), "a");
+}
