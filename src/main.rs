@@ -181,7 +181,12 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
             // Shown like every other diagnostic, on the formula as a source.
             let mut sources = dexter_compiler::source::SourceMap::default();
             let file = sources.add("<formula>".into(), text.to_string());
-            let at = error.offset.min(text.len());
+            // At the very end, point at the last character: miette draws
+            // nothing past the end of its source.
+            let mut at = error.offset.min(text.len());
+            if at == text.len() && at > 0 {
+                at = text.char_indices().last().map_or(0, |(i, _)| i);
+            }
             let len = text[at..].chars().next().map_or(0, char::len_utf8);
             let code = if error.too_large { Code::TooDeep } else { Code::LtlSyntax };
             let diagnostic = dexter_compiler::diagnostic::Diagnostic::new(
