@@ -95,7 +95,7 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
                 let detailed = DexterParser::parse(Rule::item, &text[pos..end]);
                 dexter_grammar::pest::set_error_detail(false);
                 let Err(error) = detailed else { break };
-                let diagnostic = syntax_error(file, text, pos, end, &error).0;
+                let diagnostic = syntax_error(file, text, pos, end, &error);
                 parsed.diagnostics.push(diagnostic);
                 if let Some(broken) = broken_item(file, text, pos) {
                     parsed.items.push(Item::Broken(broken));
@@ -322,15 +322,15 @@ fn too_deep(text: &str) -> Option<usize> {
     None
 }
 
-/// Turns a pest error into a diagnostic in the user's words; also returns
-/// the absolute offset of the error.
+/// Turns a pest error for the item `item_start..item_end` into a diagnostic
+/// in the user's words.
 fn syntax_error(
     file: FileId,
     text: &str,
     item_start: usize,
     item_end: usize,
     error: &dexter_grammar::pest::error::Error<Rule>,
-) -> (Diagnostic, usize) {
+) -> Diagnostic {
     let mut at = item_start + error_offset(error);
     let mut expected = match &error.variant {
         ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
@@ -348,7 +348,7 @@ fn syntax_error(
             } else {
                 Diagnostic::new(Code::Syntax, span, message.clone(), "in this item")
             };
-            return (diagnostic, at);
+            return diagnostic;
         }
     };
     if let Some(attempts) = error.parse_attempts() {
@@ -425,7 +425,7 @@ fn syntax_error(
                     "this string is never closed",
                 )
                 .with_help("close it with `\"`");
-                return (diagnostic, at);
+                return diagnostic;
             }
             Some((start, '*')) => {
                 let diagnostic = Diagnostic::new(
@@ -435,7 +435,7 @@ fn syntax_error(
                     "this comment is never closed",
                 )
                 .with_help("close it with `*/`");
-                return (diagnostic, at);
+                return diagnostic;
             }
             Some((bracket, open)) => {
                 let close = if open == '{' { '}' } else { ')' };
@@ -454,7 +454,7 @@ fn syntax_error(
     if let Some(help) = syntax_help(&expected, found, after_digit) {
         diagnostic.help = Some(help);
     }
-    (diagnostic, at)
+    diagnostic
 }
 
 /// The token at `at`, as the user sees it: a word, a number, or one symbol.
