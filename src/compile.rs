@@ -1,9 +1,11 @@
-//! `dexterc compile`: a checked mission's later forms. Today `--emit ltl`:
-//! the mission formula, its nominal part, each reactive rule, and what each
-//! proposition stands for.
+//! `dexterc compile`: a checked mission's later forms: `--emit ltl` (the
+//! mission formula, its nominal part, each reactive rule, and what each
+//! proposition stands for) and its automata (`tgba`, `nba`, `hoa`); and the
+//! automaton printing `dexterc ltl` shares.
 
-use dexter_compiler::ltl::Ltl;
+use dexter_compiler::automata::{Tgba, TranslationError};
 use dexter_compiler::ltl::lower::{MissionLtl, PropKind};
+use dexter_compiler::ltl::{Formula, Ltl};
 use dexter_compiler::model::Model;
 use dexter_compiler::source::{SourceMap, Span};
 use serde::Serialize;
@@ -99,4 +101,72 @@ pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String
         out.push_str(&format!("  {:<width$}  {kind} `{of}` ({file}:{line})\n", p.name));
     }
     Ok(out)
+}
+
+/// How an automaton is printed.
+#[derive(Clone, Copy)]
+pub enum AutomatonForm {
+    Hoa,
+    Dot,
+    /// One line of text, or a JSON object.
+    Stats {
+        json: bool,
+    },
+}
+
+/// Most automaton states a translation builds before it gives up.
+pub const MAX_STATES: usize = 100_000;
+
+/// Translates `f` and prints the TGBA, or with `ba` the state-based Büchi
+/// automaton, in the given form.
+pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Result<String, String> {
+    let started = std::time::Instant::now();
+    let tgba = Tgba::from_ltl(ltl, f, MAX_STATES).map_err(|error| match error {
+        TranslationError::TooManyStates(n) => format!("the automaton has more than {n} states"),
+        TranslationError::TooManyTerms(n) => {
+            format!("a state expands into more than {n} terms; the formula is too large for now")
+        }
+        TranslationError::TooManyEventualities(_) => {
+            "more than 64 eventualities (U, F, M); at most 64 are supported".to_string()
+        }
+    })?;
+    let buchi = ba.then(|| tgba.degeneralize());
+    let automaton = buchi.as_ref().map_or(&tgba, |b| &b.tgba);
+    let elapsed = started.elapsed().as_secs_f64() * 1000.0;
+    let name = ltl.display(f);
+    Ok(match form {
+        AutomatonForm::Hoa => match &buchi {
+            Some(b) => b.to_hoa(&name),
+            None => tgba.to_hoa(&name),
+        },
+        AutomatonForm::Dot => {
+            let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
+            match &buchi {
+                Some(b) => b.to_dot(&names),
+                None => tgba.to_dot(&names),
+            }
+        }
+        AutomatonForm::Stats { json } => {
+            let (states, edges) = (automaton.states.len(), automaton.edges.len());
+            let sets = if ba { 1 } else { tgba.acceptance_sets };
+            if json {
+                let kind = if ba { "buchi" } else { "tgba" };
+                format!(
+                    "{{\"kind\": \"{kind}\", \"states\": {states}, \"edges\": {edges}, \"acceptance_sets\": {sets}, \"milliseconds\": {elapsed:.3}}}\n"
+                )
+            } else {
+                let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };
+                format!("{kind}: {states} states, {edges} edges, {sets} acceptance sets, {elapsed:.3} ms\n")
+            }
+        }
+    })
+}
+
+/// The mission's automaton: `tgba`, or `nba` (state-based Büchi).
+pub fn emit_automaton(model: &Model, form: AutomatonForm, ba: bool) -> Result<String, String> {
+    let mut ltl = Ltl::new();
+    let Some(mission) = dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) else {
+        return Err("the file has no mission to compile".into());
+    };
+    automaton(&mut ltl, mission.phi, form, ba)
 }

@@ -34,10 +34,10 @@ enum Command {
     Compile {
         /// The mission file (checked with everything it imports).
         file: PathBuf,
-        /// What to print: `ltl`, the mission formula and its propositions.
+        /// What to print: `ltl`, `tgba`, `nba` or `hoa`.
         #[arg(long, value_enum)]
         emit: Emit,
-        /// `text` or `json`.
+        /// `text`, `json` or (for automata) `dot`.
         #[arg(long, value_enum, default_value = "text")]
         format: OutputFormat,
     },
@@ -61,7 +61,14 @@ enum Command {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum Emit {
+    /// The mission formula and its propositions.
     Ltl,
+    /// The mission's transition-based generalised Büchi automaton.
+    Tgba,
+    /// The mission's state-based Büchi automaton.
+    Nba,
+    /// The state-based Büchi automaton in HOA (the same as `nba` in text).
+    Hoa,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -73,8 +80,11 @@ enum AutomatonEmit {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum OutputFormat {
+    /// Readable text; HOA v1 for automata.
     Text,
     Json,
+    /// Graphviz, for automata.
+    Dot,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -95,7 +105,7 @@ fn main() -> ExitCode {
     };
     match cli.command {
         Command::Check { files, format } => check(&files, format),
-        Command::Compile { file, emit: Emit::Ltl, format } => compile(&file, format),
+        Command::Compile { file, emit, format } => compile(&file, emit, format),
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
         Command::Explain { code } => explain(&code),
     }
@@ -137,7 +147,7 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
 
 /// Checks the mission like `check` (diagnostics on stderr, same exit
 /// codes), then prints the requested form on stdout.
-fn compile(file: &Path, format: OutputFormat) -> ExitCode {
+fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
     let outcome = dexter_compiler::check_files(&DiskFileSystem, &[file.to_path_buf()]);
     let sources = &outcome.workspace.sources;
     if let Some(unreadable) = outcome.unreadable.first() {
@@ -153,7 +163,18 @@ fn compile(file: &Path, format: OutputFormat) -> ExitCode {
         eprintln!("{}", report::summary(&outcome.diagnostics, sources.len(), 0));
         return ExitCode::from(1);
     };
-    match compile::emit_ltl(model, sources, matches!(format, OutputFormat::Json)) {
+    let form = match format {
+        OutputFormat::Text => compile::AutomatonForm::Hoa,
+        OutputFormat::Dot => compile::AutomatonForm::Dot,
+        OutputFormat::Json => compile::AutomatonForm::Stats { json: true },
+    };
+    let output = match emit {
+        Emit::Ltl if matches!(format, OutputFormat::Dot) => Err("`--emit ltl` has no dot form".to_string()),
+        Emit::Ltl => compile::emit_ltl(model, sources, matches!(format, OutputFormat::Json)),
+        Emit::Tgba => compile::emit_automaton(model, form, false),
+        Emit::Nba | Emit::Hoa => compile::emit_automaton(model, form, true),
+    };
+    match output {
         Ok(text) => {
             let mut stdout = std::io::stdout().lock();
             if write!(stdout, "{text}").is_err() || (!text.ends_with('\n') && writeln!(stdout).is_err()) {
@@ -168,12 +189,7 @@ fn compile(file: &Path, format: OutputFormat) -> ExitCode {
     }
 }
 
-/// Most automaton states `dexterc ltl` builds before it gives up.
-const MAX_STATES: usize = 100_000;
-
 fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
-    use dexter_compiler::automata::{Tgba, TranslationError};
-    let started = std::time::Instant::now();
     let mut ltl = dexter_compiler::ltl::Ltl::new();
     let formula = match ltl.parse(text) {
         Ok(f) => f,
@@ -202,53 +218,24 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let tgba = match Tgba::from_ltl(&mut ltl, formula, MAX_STATES) {
-        Ok(tgba) => tgba,
-        Err(TranslationError::TooManyStates(n)) => {
-            eprintln!("error: the automaton has more than {n} states");
-            return ExitCode::from(1);
-        }
-        Err(TranslationError::TooManyTerms(n)) => {
-            eprintln!("error: a state expands into more than {n} terms; the formula is too large for now");
-            return ExitCode::from(1);
-        }
-        Err(TranslationError::TooManyEventualities(_)) => {
-            eprintln!("error: more than 64 eventualities (U, F, M); at most 64 are supported");
-            return ExitCode::from(1);
-        }
+    let form = match emit {
+        AutomatonEmit::Hoa => compile::AutomatonForm::Hoa,
+        AutomatonEmit::Dot => compile::AutomatonForm::Dot,
+        AutomatonEmit::Stats => compile::AutomatonForm::Stats { json: false },
     };
-    let buchi = ba.then(|| tgba.degeneralize());
-    let automaton = buchi.as_ref().map_or(&tgba, |b| &b.tgba);
-    let elapsed = started.elapsed();
-    let name = ltl.display(formula);
-    let out = match emit {
-        AutomatonEmit::Hoa => match &buchi {
-            Some(b) => b.to_hoa(&name),
-            None => tgba.to_hoa(&name),
-        },
-        AutomatonEmit::Dot => {
-            let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
-            match &buchi {
-                Some(b) => b.to_dot(&names),
-                None => tgba.to_dot(&names),
+    match compile::automaton(&mut ltl, formula, form, ba) {
+        Ok(out) => {
+            let mut stdout = std::io::stdout().lock();
+            if write!(stdout, "{out}").is_err() {
+                return ExitCode::from(2);
             }
+            ExitCode::SUCCESS
         }
-        AutomatonEmit::Stats => {
-            let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };
-            let sets = if ba { 1 } else { tgba.acceptance_sets };
-            format!(
-                "{kind}: {} states, {} edges, {sets} acceptance sets, {:.3} ms\n",
-                automaton.states.len(),
-                automaton.edges.len(),
-                elapsed.as_secs_f64() * 1000.0
-            )
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::from(1)
         }
-    };
-    let mut stdout = std::io::stdout().lock();
-    if write!(stdout, "{out}").is_err() {
-        return ExitCode::from(2);
     }
-    ExitCode::SUCCESS
 }
 
 fn explain(code: &str) -> ExitCode {

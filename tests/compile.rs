@@ -44,7 +44,11 @@ fn compile_exit_codes() {
     assert_eq!(library.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&library.stderr).contains("no mission"));
     assert_eq!(dexterc(&["compile", "missing.dx", "--emit", "ltl"]).status.code(), Some(2));
-    assert_eq!(dexterc(&["compile", "missions/examples/hello.dx", "--emit", "nba"]).status.code(), Some(2));
+    assert_eq!(dexterc(&["compile", "missions/examples/hello.dx", "--emit", "poset"]).status.code(), Some(2));
+    assert_eq!(
+        dexterc(&["compile", "missions/examples/hello.dx", "--emit", "ltl", "--format", "dot"]).status.code(),
+        Some(1)
+    );
 }
 
 #[test]
@@ -92,4 +96,21 @@ fn observations_never_share_a_proposition_with_a_task() {
     let unique: std::collections::BTreeSet<&&str> = names.iter().collect();
     assert_eq!(unique.len(), names.len(), "{names:?}");
     assert!(names.contains(&"obs_fire") && names.contains(&"obs_fire_"), "{names:?}");
+}
+
+#[test]
+fn mission_automata() {
+    let hoa = dexterc(&["compile", "missions/examples/hello.dx", "--emit", "hoa"]);
+    assert_eq!(hoa.status.code(), Some(0));
+    insta::assert_snapshot!("hello.nba.hoa", String::from_utf8(hoa.stdout).unwrap());
+    let tgba = dexterc(&["compile", "missions/examples/priorities.dx", "--emit", "tgba", "--format", "json"]);
+    let stats: serde_json::Value = serde_json::from_slice(&tgba.stdout).expect("JSON");
+    assert_eq!(stats["kind"], "tgba");
+    assert!(stats["states"].as_u64().unwrap() > 1);
+    let dot = dexterc(&["compile", "missions/examples/temporal.dx", "--emit", "nba", "--format", "dot"]);
+    assert!(String::from_utf8(dot.stdout).unwrap().contains("doublecircle"));
+    // The scenarios' formulas are beyond the present translator: a clear refusal.
+    let big = dexterc(&["compile", "missions/industrial_emergency.dx", "--emit", "tgba"]);
+    assert_eq!(big.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&big.stderr).contains("too large"));
 }
