@@ -45,11 +45,17 @@ fn place(sources: &SourceMap, span: Span) -> (String, usize) {
 }
 
 /// The `--emit ltl` output, as text or JSON.
-pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String, String> {
+/// The mission in LTL, with the store its formulas live in.
+fn lowered(model: &Model) -> Result<(Ltl, MissionLtl), String> {
     let mut ltl = Ltl::new();
-    let Some(mission) = dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) else {
-        return Err("the file has no mission to compile".into());
-    };
+    match dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) {
+        Some(mission) => Ok((ltl, mission)),
+        None => Err("the file has no mission to compile".into()),
+    }
+}
+
+pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String, String> {
+    let (ltl, mission) = lowered(model)?;
     let MissionLtl { phi, nominal, rules, propositions } = &mission;
     let describe = |kind: &PropKind| match kind {
         PropKind::Task(task) => ("task", model.tasks[task.0 as usize].name.clone()),
@@ -64,12 +70,10 @@ pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String
                 .iter()
                 .map(|r| {
                     let (file, line) = place(sources, r.span);
-                    let step = ltl.implies(r.observation, r.response);
-                    let formula = ltl.globally(step);
                     JsonRule {
                         observation: ltl.display(r.observation),
                         response: ltl.display(r.response),
-                        formula: ltl.display(formula),
+                        formula: ltl.display(r.formula),
                         file,
                         line,
                     }
@@ -89,9 +93,7 @@ pub fn emit_ltl(model: &Model, sources: &SourceMap, json: bool) -> Result<String
     let mut out = format!("phi     = {}\nnominal = {}\n", ltl.display(*phi), ltl.display(*nominal));
     for (index, rule) in rules.iter().enumerate() {
         let (file, line) = place(sources, rule.span);
-        let step = ltl.implies(rule.observation, rule.response);
-        let formula = ltl.globally(step);
-        out.push_str(&format!("rule {:<3} = {}   ({file}:{line})\n", index + 1, ltl.display(formula)));
+        out.push_str(&format!("rule {:<3} = {}   ({file}:{line})\n", index + 1, ltl.display(rule.formula)));
     }
     out.push_str("propositions:\n");
     let width = propositions.iter().map(|p| p.name.len()).max().unwrap_or(0);
@@ -164,9 +166,6 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
 
 /// The mission's automaton: `tgba`, or `nba` (state-based Büchi).
 pub fn emit_automaton(model: &Model, form: AutomatonForm, ba: bool) -> Result<String, String> {
-    let mut ltl = Ltl::new();
-    let Some(mission) = dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) else {
-        return Err("the file has no mission to compile".into());
-    };
+    let (mut ltl, mission) = lowered(model)?;
     automaton(&mut ltl, mission.phi, form, ba)
 }

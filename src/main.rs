@@ -111,6 +111,11 @@ fn main() -> ExitCode {
     }
 }
 
+/// Colour only on a terminal, and never when `NO_COLOR` is set.
+fn colour() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
+}
+
 fn check(files: &[PathBuf], format: Format) -> ExitCode {
     let outcome = dexter_compiler::check_files(&DiskFileSystem, files);
     let sources = &outcome.workspace.sources;
@@ -128,10 +133,8 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
             }
         }
         Format::Human => {
-            let colour =
-                std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
             let mut stderr = std::io::stderr().lock();
-            let _ = write!(stderr, "{}", report::render(sources, &outcome.diagnostics, colour));
+            let _ = write!(stderr, "{}", report::render(sources, &outcome.diagnostics, colour()));
             let summary = report::summary(&outcome.diagnostics, sources.len(), outcome.unreadable.len());
             let _ = writeln!(stderr, "{summary}");
         }
@@ -155,9 +158,7 @@ fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
         return ExitCode::from(2);
     }
     if !outcome.diagnostics.is_empty() {
-        let colour =
-            std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
-        eprint!("{}", report::render(sources, &outcome.diagnostics, colour));
+        eprint!("{}", report::render(sources, &outcome.diagnostics, colour()));
     }
     let Some((_, Some(model))) = outcome.models.first() else {
         eprintln!("{}", report::summary(&outcome.diagnostics, sources.len(), 0));
@@ -197,24 +198,15 @@ fn translate(text: &str, emit: AutomatonEmit, ba: bool) -> ExitCode {
             // Shown like every other diagnostic, on the formula as a source.
             let mut sources = dexter_compiler::source::SourceMap::default();
             let file = sources.add("<formula>".into(), text.to_string());
-            // At the very end, point at the last character: miette draws
-            // nothing past the end of its source.
-            let mut at = error.offset.min(text.len());
-            if at == text.len() && at > 0 {
-                at = text.char_indices().last().map_or(0, |(i, _)| i);
-            }
-            let len = text[at..].chars().next().map_or(0, char::len_utf8);
-            let code = if error.too_large { Code::TooDeep } else { Code::LtlSyntax };
-            let diagnostic = dexter_compiler::diagnostic::Diagnostic::new(
-                code,
-                dexter_compiler::source::Span::new(file, at, at + len),
-                format!("invalid LTL: {}", error.message),
-                "here",
-            )
-            .with_help("LTL uses G F X U R W M, ! & | -> <-> xor, true, false and propositions");
-            let colour =
-                std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
-            eprint!("{}", report::render(&sources, &[diagnostic], colour));
+            // Past the end, point at the last character: miette draws
+            // nothing beyond its source.
+            let span = |start: usize, end: usize| {
+                let last = text.char_indices().last().map_or((0, 0), |(i, c)| (i, i + c.len_utf8()));
+                let (start, end) = if start >= text.len() { last } else { (start, end) };
+                dexter_compiler::source::Span::new(file, start, end)
+            };
+            let diagnostic = error.to_diagnostic(text, span, "propositions");
+            eprint!("{}", report::render(&sources, &[diagnostic], colour()));
             return ExitCode::from(1);
         }
     };

@@ -28,21 +28,6 @@ pub struct Model {
     pub policy: Policy,
 }
 
-impl Model {
-    pub fn feature(&self, name: &str) -> Option<FeatureId> {
-        self.features.iter().position(|f| f.name == name).map(|i| FeatureId(i as u32))
-    }
-    pub fn skill(&self, name: &str) -> Option<SkillId> {
-        self.skills.iter().position(|s| s.name == name).map(|i| SkillId(i as u32))
-    }
-    pub fn robot(&self, name: &str) -> Option<RobotId> {
-        self.robots.iter().position(|r| r.name == name).map(|i| RobotId(i as u32))
-    }
-    pub fn task(&self, name: &str) -> Option<TaskId> {
-        self.tasks.iter().position(|t| t.name == name).map(|i| TaskId(i as u32))
-    }
-}
-
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub name: String,

@@ -69,9 +69,10 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
         // next item starts (see `item_boundary`), so that work, pest's
         // error reporting among it, stays linear in the file, and so that a
         // broken item never swallows the next one.
-        let end = item_boundary(text, pos);
-        if let Some(offset) = too_deep(&text[pos..end]) {
-            parsed.diagnostics.push(too_deep_diagnostic(file, pos + offset));
+        let scan = scan_item(text, pos);
+        let end = scan.end;
+        if let Some(offset) = scan.too_deep {
+            parsed.diagnostics.push(too_deep_diagnostic(file, offset));
             pos = end;
             continue;
         }
@@ -95,7 +96,7 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
                 let detailed = DexterParser::parse(Rule::item, &text[pos..end]);
                 dexter_grammar::pest::set_error_detail(false);
                 let Err(error) = detailed else { break };
-                let diagnostic = syntax_error(file, text, pos, end, &error);
+                let diagnostic = syntax_error(file, text, pos, &scan, &error);
                 parsed.diagnostics.push(diagnostic);
                 if let Some(broken) = broken_item(file, text, pos) {
                     parsed.items.push(Item::Broken(broken));
@@ -181,35 +182,51 @@ fn error_offset(error: &dexter_grammar::pest::error::Error<Rule>) -> usize {
     }
 }
 
-/// Where the item starting at `start` ends at the latest: the start of the
-/// first later line that begins (after indentation) with an item keyword,
-/// or, outside brackets, with any word in the first column (a misspelt
-/// keyword such as `mision` starts an item too). Strings, comments and
-/// brackets are followed lexically, so a commented-out item or a multi-line
-/// string is no boundary; a line starting with an item keyword ends even an
-/// unterminated string, so that one missing quote costs one item. Lines end
-/// at `\n`, `\r\n` or a lone `\r`.
-fn item_boundary(text: &str, start: usize) -> usize {
+/// What one lexical pass over an item's text finds: where the item ends at
+/// the latest, and the state there (what is left open), and the first
+/// bracket nested too deeply.
+struct ItemScan {
+    /// The start of the first later line that begins (after indentation)
+    /// with an item keyword, or, outside brackets, with any word in the
+    /// first column (a misspelt keyword such as `mision` starts an item
+    /// too); else the end of the text.
+    end: usize,
+    /// Brackets still open at `end`, innermost last.
+    open: Vec<(usize, char)>,
+    /// A string or block comment still open at `end`, by its start.
+    open_string: Option<usize>,
+    open_comment: Option<usize>,
+    /// The first bracket nested deeper than [`MAX_NESTING`].
+    too_deep: Option<usize>,
+}
+
+/// Scans the item starting at `start`. Strings, comments and brackets are
+/// followed lexically, so a commented-out item or a multi-line string is no
+/// boundary; a line starting with an item keyword ends even an unterminated
+/// string, so that one missing quote costs one item. Lines end at `\n`,
+/// `\r\n` or a lone `\r`.
+fn scan_item(text: &str, start: usize) -> ItemScan {
     let bytes = text.as_bytes();
-    let (mut depth, mut in_string, mut in_block) = (0usize, false, false);
+    let mut scan =
+        ItemScan { end: text.len(), open: Vec::new(), open_string: None, open_comment: None, too_deep: None };
     let mut i = start;
     while i < bytes.len() {
         let b = bytes[i];
-        if in_block {
+        if scan.open_comment.is_some() {
             if b == b'*' && bytes.get(i + 1) == Some(&b'/') {
-                in_block = false;
+                scan.open_comment = None;
                 i += 2;
                 continue;
             }
-        } else if in_string {
+        } else if scan.open_string.is_some() {
             match b {
                 b'\\' => i += 1,
-                b'"' => in_string = false,
+                b'"' => scan.open_string = None,
                 _ => {}
             }
         } else {
             match b {
-                b'"' => in_string = true,
+                b'"' => scan.open_string = Some(i),
                 b'/' if bytes.get(i + 1) == Some(&b'/') => {
                     while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
                         i += 1;
@@ -217,22 +234,31 @@ fn item_boundary(text: &str, start: usize) -> usize {
                     continue;
                 }
                 b'/' if bytes.get(i + 1) == Some(&b'*') => {
-                    in_block = true;
+                    scan.open_comment = Some(i);
                     i += 2;
                     continue;
                 }
-                b'{' | b'(' => depth += 1,
-                b'}' | b')' => depth = depth.saturating_sub(1),
+                b'{' | b'(' => {
+                    scan.open.push((i, b as char));
+                    if scan.open.len() > MAX_NESTING && scan.too_deep.is_none() {
+                        scan.too_deep = Some(i);
+                    }
+                }
+                b'}' | b')' => {
+                    scan.open.pop();
+                }
                 _ => {}
             }
         }
         let line_break = b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n'));
         i += 1;
-        if line_break && !in_block && starts_item(text, i, depth == 0 && !in_string) {
-            return i;
+        let in_code = scan.open.is_empty() && scan.open_string.is_none();
+        if line_break && scan.open_comment.is_none() && starts_item(text, i, in_code) {
+            scan.end = i;
+            return scan;
         }
     }
-    text.len()
+    scan
 }
 
 /// Whether the line starting at `line` starts an item: its first word is
@@ -248,87 +274,13 @@ fn starts_item(text: &str, line: usize, any_word: bool) -> bool {
     })
 }
 
-/// An opening delimiter in `item` (which starts at `base`) that is never
-/// closed: a string's quote, or the innermost unclosed bracket.
-fn unclosed(item: &str, base: usize) -> Option<(usize, char)> {
-    let bytes = item.as_bytes();
-    let mut open: Vec<(usize, char)> = Vec::new();
-    let mut i = 0;
-    while i < bytes.len() {
-        match bytes[i] {
-            b'"' => {
-                let start = i;
-                i += 1;
-                while i < bytes.len() && bytes[i] != b'"' {
-                    i += if bytes[i] == b'\\' { 2 } else { 1 };
-                }
-                if i >= bytes.len() {
-                    return Some((base + start, '"'));
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'/') => {
-                while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
-                    i += 1;
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'*') => match item[i + 2..].find("*/") {
-                Some(j) => i += j + 3,
-                None => return Some((base + i, '*')),
-            },
-            b'{' => open.push((base + i, '{')),
-            b'(' => open.push((base + i, '(')),
-            b'}' | b')' => {
-                open.pop();
-            }
-            _ => {}
-        }
-        i += 1;
-    }
-    open.pop()
-}
-
-/// The offset of the first bracket nested deeper than [`MAX_NESTING`],
-/// outside strings and comments.
-fn too_deep(text: &str) -> Option<usize> {
-    let bytes = text.as_bytes();
-    let (mut depth, mut i) = (0usize, 0usize);
-    while i < bytes.len() {
-        match bytes[i] {
-            b'"' => {
-                i += 1;
-                while i < bytes.len() && bytes[i] != b'"' {
-                    i += if bytes[i] == b'\\' { 2 } else { 1 };
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'/') => {
-                while i < bytes.len() && !matches!(bytes[i], b'\n' | b'\r') {
-                    i += 1;
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'*') => {
-                i = text[i + 2..].find("*/").map_or(bytes.len(), |j| i + j + 3);
-            }
-            b'(' | b'{' => {
-                depth += 1;
-                if depth > MAX_NESTING {
-                    return Some(i);
-                }
-            }
-            b')' | b'}' => depth = depth.saturating_sub(1),
-            _ => {}
-        }
-        i += 1;
-    }
-    None
-}
-
-/// Turns a pest error for the item `item_start..item_end` into a diagnostic
-/// in the user's words.
+/// Turns a pest error for the item from `item_start` (scanned as `scan`)
+/// into a diagnostic in the user's words.
 fn syntax_error(
     file: FileId,
     text: &str,
     item_start: usize,
-    item_end: usize,
+    scan: &ItemScan,
     error: &dexter_grammar::pest::error::Error<Rule>,
 ) -> Diagnostic {
     let mut at = item_start + error_offset(error);
@@ -415,38 +367,30 @@ fn syntax_error(
     };
     let mut diagnostic = Diagnostic::new(Code::Syntax, span, message, label);
     // Ran off the end of the item: point at what was left open.
-    if at >= item_end {
-        match unclosed(&text[item_start..at.min(text.len())], item_start) {
-            Some((quote, '"')) => {
-                let diagnostic = Diagnostic::new(
-                    Code::Syntax,
-                    Span::new(file, quote, quote + 1),
-                    "unterminated string",
-                    "this string is never closed",
-                )
-                .with_help("close it with `\"`");
-                return diagnostic;
-            }
-            Some((start, '*')) => {
-                let diagnostic = Diagnostic::new(
-                    Code::Syntax,
-                    Span::new(file, start, start + 2),
-                    "unterminated block comment",
-                    "this comment is never closed",
-                )
-                .with_help("close it with `*/`");
-                return diagnostic;
-            }
-            Some((bracket, open)) => {
-                let close = if open == '{' { '}' } else { ')' };
-                diagnostic = diagnostic
-                    .with_label(
-                        Span::new(file, bracket, bracket + 1),
-                        format!("this `{open}` is never closed"),
-                    )
-                    .with_help(format!("close it with `{close}`"));
-            }
-            None => {}
+    if at >= scan.end {
+        if let Some(quote) = scan.open_string {
+            return Diagnostic::new(
+                Code::Syntax,
+                Span::new(file, quote, quote + 1),
+                "unterminated string",
+                "this string is never closed",
+            )
+            .with_help("close it with `\"`");
+        }
+        if let Some(start) = scan.open_comment {
+            return Diagnostic::new(
+                Code::Syntax,
+                Span::new(file, start, start + 2),
+                "unterminated block comment",
+                "this comment is never closed",
+            )
+            .with_help("close it with `*/`");
+        }
+        if let Some(&(bracket, open)) = scan.open.last() {
+            let close = if open == '{' { '}' } else { ')' };
+            diagnostic = diagnostic
+                .with_label(Span::new(file, bracket, bracket + 1), format!("this `{open}` is never closed"))
+                .with_help(format!("close it with `{close}`"));
         }
     }
     let after_digit =

@@ -152,7 +152,9 @@ proptest! {
 #[test]
 fn every_benchmark_formula_parses_and_round_trips() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/ltl");
+    // CI always has shared/ beside the clone; elsewhere it may be absent.
     let Ok(entries) = std::fs::read_dir(&dir) else {
+        assert!(std::env::var_os("CI").is_none(), "{} is missing", dir.display());
         eprintln!("no {}: skipped", dir.display());
         return;
     };

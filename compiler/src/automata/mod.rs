@@ -295,7 +295,7 @@ impl Tgba {
             at += 1;
         }
         let sets = translator.eventualities.len();
-        let mask = if sets == 64 { u64::MAX } else { (1u64 << sets) - 1 };
+        let mask = sets_mask(sets);
         for edge in &mut edges {
             edge.acceptance &= mask;
         }
@@ -303,7 +303,13 @@ impl Tgba {
         Ok(Tgba { states, edges, acceptance_sets: sets, props }.reduce())
     }
 
+    /// The marks of all acceptance sets.
     pub fn all_sets(&self) -> u64 {
-        if self.acceptance_sets == 64 { u64::MAX } else { (1u64 << self.acceptance_sets) - 1 }
+        sets_mask(self.acceptance_sets)
     }
+}
+
+/// The marks of the first `sets` acceptance sets (at most 64).
+fn sets_mask(sets: usize) -> u64 {
+    if sets >= 64 { u64::MAX } else { (1u64 << sets) - 1 }
 }

@@ -311,16 +311,7 @@ impl Checker<'_> {
                     self.not_ltl(word, at(start, start + word.len()));
                     return None;
                 }
-                let rest = &text.value[error.offset.min(text.value.len())..];
-                let span = at(error.offset, error.offset + rest.chars().next().map_or(1, char::len_utf8));
-                let diagnostic = if error.too_large {
-                    Diagnostic::new(Code::TooDeep, span, error.message, "this formula is too large")
-                        .with_help("split it into several `ltl` statements")
-                } else {
-                    Diagnostic::new(Code::LtlSyntax, span, format!("invalid LTL: {}", error.message), "here")
-                        .with_help("LTL uses G F X U R W M, ! & | -> <-> xor, true, false and task names")
-                };
-                self.push(diagnostic);
+                self.push(error.to_diagnostic(&text.value, at, "task names"));
                 return None;
             }
         };

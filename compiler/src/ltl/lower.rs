@@ -3,7 +3,9 @@
 //! task type and one per observation (a feature kind, with its `where`
 //! condition), each mapped back to where the source declares or uses it.
 
-use super::{Formula, Ltl};
+use std::collections::HashSet;
+
+use super::{BinaryOp, Formula, Ltl};
 use crate::model::{self, AttributeValue, Condition, Model, TaskId};
 use crate::source::Span;
 use crate::syntax::CompareOp;
@@ -29,6 +31,8 @@ pub struct Proposition {
 pub struct RuleLtl {
     pub observation: Formula,
     pub response: Formula,
+    /// `G(observation -> response)`, the rule's conjunct of `phi`.
+    pub formula: Formula,
     pub span: Span,
 }
 
@@ -44,7 +48,7 @@ pub struct MissionLtl {
 /// Lowers the model's mission; `None` when the model has no mission.
 pub fn lower_mission(model: &Model, ltl: &mut Ltl) -> Option<MissionLtl> {
     let mission = model.mission.as_ref()?;
-    let mut lower = Lower { model, ltl, propositions: Vec::new() };
+    let mut lower = Lower { model, ltl, propositions: Vec::new(), named: HashSet::new() };
     let goals: Vec<Formula> = mission.goals.iter().map(|g| lower.formula(g)).collect();
     let nominal = lower.ltl.and_all(goals);
     let mut rules = Vec::new();
@@ -60,16 +64,11 @@ pub fn lower_mission(model: &Model, ltl: &mut Ltl) -> Option<MissionLtl> {
             .collect();
         let observation = lower.ltl.and_all(observations);
         let response = lower.formula(&rule.body);
-        rules.push(RuleLtl { observation, response, span: rule.span });
+        let step = lower.ltl.implies(observation, response);
+        let formula = lower.ltl.globally(step);
+        rules.push(RuleLtl { observation, response, formula, span: rule.span });
     }
-    let responses: Vec<Formula> = rules
-        .iter()
-        .map(|r| {
-            let step = lower.ltl.implies(r.observation, r.response);
-            lower.ltl.globally(step)
-        })
-        .collect();
-    let all = std::iter::once(nominal).chain(responses).collect::<Vec<_>>();
+    let all = std::iter::once(nominal).chain(rules.iter().map(|r| r.formula)).collect::<Vec<_>>();
     let phi = lower.ltl.and_all(all);
     Some(MissionLtl { phi, nominal, rules, propositions: lower.propositions })
 }
@@ -78,12 +77,14 @@ struct Lower<'a> {
     model: &'a Model,
     ltl: &'a mut Ltl,
     propositions: Vec<Proposition>,
+    /// Names in `propositions`, so each is listed once.
+    named: HashSet<String>,
 }
 
 impl Lower<'_> {
     fn task(&mut self, task: TaskId) -> Formula {
         let declared = &self.model.tasks[task.0 as usize];
-        if !self.propositions.iter().any(|p| p.kind == PropKind::Task(task)) {
+        if self.named.insert(declared.name.clone()) {
             self.propositions.push(Proposition {
                 name: declared.name.clone(),
                 kind: PropKind::Task(task),
@@ -105,7 +106,7 @@ impl Lower<'_> {
         while self.model.tasks.iter().any(|t| t.name == name) {
             name.push('_');
         }
-        if !self.propositions.iter().any(|p| p.name == name) {
+        if self.named.insert(name.clone()) {
             let kind = PropKind::Observation { feature: feature.to_string(), condition };
             self.propositions.push(Proposition { name: name.clone(), kind, span });
         }
@@ -133,27 +134,20 @@ impl Lower<'_> {
                 let x = self.formula(x);
                 self.ltl.finally(x)
             }
-            M::And(a, b)
-            | M::Or(a, b)
-            | M::Implies(a, b)
-            | M::Equiv(a, b)
-            | M::Until(a, b)
-            | M::Release(a, b)
-            | M::WeakUntil(a, b)
-            | M::StrongRelease(a, b) => {
-                let (x, y) = (self.formula(a), self.formula(b));
-                match f {
-                    M::And(..) => self.ltl.and(x, y),
-                    M::Or(..) => self.ltl.or(x, y),
-                    M::Implies(..) => self.ltl.implies(x, y),
-                    M::Equiv(..) => self.ltl.equiv(x, y),
-                    M::Until(..) => self.ltl.until(x, y),
-                    M::Release(..) => self.ltl.release(x, y),
-                    M::WeakUntil(..) => self.ltl.weak_until(x, y),
-                    _ => self.ltl.strong_release(x, y),
-                }
-            }
+            M::And(a, b) => self.binary(BinaryOp::And, a, b),
+            M::Or(a, b) => self.binary(BinaryOp::Or, a, b),
+            M::Implies(a, b) => self.binary(BinaryOp::Implies, a, b),
+            M::Equiv(a, b) => self.binary(BinaryOp::Equiv, a, b),
+            M::Until(a, b) => self.binary(BinaryOp::Until, a, b),
+            M::Release(a, b) => self.binary(BinaryOp::Release, a, b),
+            M::WeakUntil(a, b) => self.binary(BinaryOp::WeakUntil, a, b),
+            M::StrongRelease(a, b) => self.binary(BinaryOp::StrongRelease, a, b),
         }
+    }
+
+    fn binary(&mut self, op: BinaryOp, a: &model::Formula, b: &model::Formula) -> Formula {
+        let (x, y) = (self.formula(a), self.formula(b));
+        self.ltl.binary(op, x, y)
     }
 }
 

@@ -11,7 +11,9 @@
 //! right before a digit, which starts a proposition (`X1`, `FG0` is
 //! `F G0`); `true`/`false` are constants in any case.
 
+use crate::diagnostic::{Code, Diagnostic};
 use crate::parse::MAX_NESTING;
+use crate::source::Span;
 
 /// Most tokens one formula may have; it bounds the depth of the tree.
 pub const MAX_TOKENS: usize = 4000;
@@ -63,6 +65,29 @@ pub struct LtlError {
 }
 
 impl LtlError {
+    /// The diagnostic for this error in formula `text`; `span` maps a byte
+    /// range of the text to the source (the range is one character, or one
+    /// byte past the end). `propositions` says what propositions are here.
+    pub fn to_diagnostic(
+        &self,
+        text: &str,
+        span: impl Fn(usize, usize) -> Span,
+        propositions: &str,
+    ) -> Diagnostic {
+        let at = self.offset.min(text.len());
+        let len = text[at..].chars().next().map_or(1, char::len_utf8);
+        let span = span(at, at + len);
+        if self.too_large {
+            Diagnostic::new(Code::TooDeep, span, self.message.clone(), "this formula is too large")
+                .with_help("split it into several formulas")
+        } else {
+            Diagnostic::new(Code::LtlSyntax, span, format!("invalid LTL: {}", self.message), "here")
+                .with_help(format!(
+                    "LTL uses G F X U R W M, ! & | -> <-> xor, true, false and {propositions}"
+                ))
+        }
+    }
+
     fn syntax(offset: usize, message: String) -> Self {
         LtlError { offset, message, too_large: false }
     }
@@ -236,31 +261,31 @@ impl Parser {
     }
 
     fn or(&mut self) -> Result<Expr, LtlError> {
-        let mut left = self.xor()?;
-        while self.is_symbol(&["|", "||", "\\/"]) {
-            self.pos += 1;
-            let right = self.xor()?;
-            left = binary(BinaryOp::Or, left, right);
-        }
-        Ok(left)
+        self.left_assoc(BinaryOp::Or, &["|", "||", "\\/"], &[], Self::xor)
     }
 
     fn xor(&mut self) -> Result<Expr, LtlError> {
-        let mut left = self.and()?;
-        while self.is_symbol(&["^"]) || self.is_word(&["xor"]) {
-            self.pos += 1;
-            let right = self.and()?;
-            left = binary(BinaryOp::Xor, left, right);
-        }
-        Ok(left)
+        self.left_assoc(BinaryOp::Xor, &["^"], &["xor"], Self::and)
     }
 
     fn and(&mut self) -> Result<Expr, LtlError> {
-        let mut left = self.temporal()?;
-        while self.is_symbol(&["&", "&&", "/\\"]) {
+        self.left_assoc(BinaryOp::And, &["&", "&&", "/\\"], &[], Self::temporal)
+    }
+
+    /// `operand (op operand)*`, grouping to the left; `op` is one of the
+    /// symbols or words given.
+    fn left_assoc(
+        &mut self,
+        op: BinaryOp,
+        symbols: &[&str],
+        words: &[&str],
+        operand: fn(&mut Self) -> Result<Expr, LtlError>,
+    ) -> Result<Expr, LtlError> {
+        let mut left = operand(self)?;
+        while self.is_symbol(symbols) || self.is_word(words) {
             self.pos += 1;
-            let right = self.temporal()?;
-            left = binary(BinaryOp::And, left, right);
+            let right = operand(self)?;
+            left = binary(op, left, right);
         }
         Ok(left)
     }
