@@ -1,12 +1,15 @@
 //! `dexterc compile`: a checked mission's later forms: `--emit ltl` (the
 //! mission formula, its nominal part, each reactive rule, and what each
-//! proposition stands for) and its automata (`tgba`, `nba`, `hoa`); and the
-//! automaton printing `dexterc ltl` shares.
+//! proposition stands for), its automata (`tgba`, `nba`, `hoa`), its
+//! R-posets (`poset`) and task DAG (`dag`); and the automaton printing
+//! `dexterc ltl` shares.
 
 use dexter_compiler::automata::{Tgba, TranslationError};
+use dexter_compiler::dag::TaskDag;
 use dexter_compiler::ltl::lower::{MissionLtl, PropKind};
 use dexter_compiler::ltl::{Formula, Ltl};
 use dexter_compiler::model::Model;
+use dexter_compiler::poset::{self, Bound, Limits, MissionPosets, PosetError, PosetSet, RPoset};
 use dexter_compiler::source::{SourceMap, Span};
 use serde::Serialize;
 
@@ -123,15 +126,7 @@ pub const MAX_STATES: usize = 100_000;
 /// automaton, in the given form.
 pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Result<String, String> {
     let started = std::time::Instant::now();
-    let tgba = Tgba::from_ltl(ltl, f, MAX_STATES).map_err(|error| match error {
-        TranslationError::TooManyStates(n) => format!("the automaton has more than {n} states"),
-        TranslationError::TooManyTerms(n) => {
-            format!("a state expands into more than {n} terms; the formula is too large for now")
-        }
-        TranslationError::TooManyEventualities(_) => {
-            "more than 64 eventualities (U, F, M); at most 64 are supported".to_string()
-        }
-    })?;
+    let tgba = Tgba::from_ltl(ltl, f, MAX_STATES).map_err(translation_message)?;
     let buchi = ba.then(|| tgba.degeneralize());
     let automaton = buchi.as_ref().map_or(&tgba, |b| &b.tgba);
     let elapsed = started.elapsed().as_secs_f64() * 1000.0;
@@ -164,8 +159,212 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
     })
 }
 
+fn translation_message(error: TranslationError) -> String {
+    match error {
+        TranslationError::TooManyStates(n) => format!("the automaton has more than {n} states"),
+        TranslationError::TooManyTerms(n) => {
+            format!("a state expands into more than {n} terms; the formula is too large for now")
+        }
+        TranslationError::TooManyEventualities(_) => {
+            "more than 64 eventualities (U, F, M); at most 64 are supported".to_string()
+        }
+    }
+}
+
 /// The mission's automaton: `tgba`, or `nba` (state-based Büchi).
 pub fn emit_automaton(model: &Model, form: AutomatonForm, ba: bool) -> Result<String, String> {
     let (mut ltl, mission) = lowered(model)?;
     automaton(&mut ltl, mission.phi, form, ba)
+}
+
+/// The mission's R-posets, or an error message.
+fn mission_posets(model: &Model) -> Result<(Ltl, MissionLtl, MissionPosets), String> {
+    let (mut ltl, mission) = lowered(model)?;
+    let posets =
+        poset::mission_posets(&mut ltl, &mission, &Limits::default()).map_err(|error| match error {
+            PosetError::Translation(error) => translation_message(error),
+            PosetError::TooManySubtasks(n) => {
+                format!("an R-poset would have {n} subtasks; at most {} are supported", poset::MAX_SUBTASKS)
+            }
+        })?;
+    Ok((ltl, mission, posets))
+}
+
+/// One part of a mission's R-posets, as the outputs name it.
+struct Part<'a> {
+    /// `rule 2`, for warnings.
+    name: String,
+    /// `rule 2 (file:line) with the nominal goals`, for the listing.
+    title: String,
+    rule: Option<usize>,
+    rules: Option<[usize; 2]>,
+    set: &'a PosetSet,
+}
+
+fn parts<'a>(mission: &MissionLtl, sources: &SourceMap, posets: &'a MissionPosets) -> Vec<Part<'a>> {
+    let mut parts = vec![Part {
+        name: "the nominal goals".into(),
+        title: "nominal goals".into(),
+        rule: None,
+        rules: None,
+        set: &posets.nominal,
+    }];
+    for (i, set) in posets.rules.iter().enumerate() {
+        let (file, line) = place(sources, mission.rules[i].span);
+        parts.push(Part {
+            name: format!("rule {}", i + 1),
+            title: format!("rule {} ({file}:{line}) with the nominal goals", i + 1),
+            rule: Some(i + 1),
+            rules: None,
+            set,
+        });
+    }
+    for ((i, j), set) in &posets.pairs {
+        parts.push(Part {
+            name: format!("rules {} and {}", i + 1, j + 1),
+            title: format!("rules {} and {} with the nominal goals", i + 1, j + 1),
+            rule: None,
+            rules: Some([i + 1, j + 1]),
+            set,
+        });
+    }
+    parts
+}
+
+/// One warning per part whose R-posets stopped at a bound, and one per
+/// part no finite trace meets.
+fn warn_bounds(parts: &[Part]) {
+    for part in parts {
+        for bound in &part.set.bounds_hit {
+            let what = match bound {
+                Bound::Subtasks(n) => format!("R-posets of at most {n} subtasks were searched"),
+                Bound::Posets(n) => format!("only the best {n} R-posets are kept"),
+                Bound::Search(n) => format!("the search stopped after {n} steps"),
+            };
+            eprintln!("warning: {}: {what}; more R-posets may exist", part.name);
+        }
+        if part.set.posets.is_empty() {
+            eprintln!("warning: {}: no finite task trace meets it, so it has no R-poset", part.name);
+        }
+    }
+}
+
+/// `explore`, `a & b`, and `report#2` for a second subtask doing the same.
+fn subtask_names(names: &[String], poset: &RPoset) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for (i, letter) in poset.subtasks.iter().enumerate() {
+        let name = letter.iter().map(|&p| names[p as usize].as_str()).collect::<Vec<_>>().join(" & ");
+        let repeat = poset.subtasks[..i].iter().filter(|l| *l == letter).count();
+        out.push(if repeat == 0 { name } else { format!("{name}#{}", repeat + 1) });
+    }
+    out
+}
+
+#[derive(Serialize)]
+struct JsonPosetSet {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rule: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rules: Option<[usize; 2]>,
+    recurring: Vec<String>,
+    /// Which bounds were hit: `subtasks`, `posets` or `search`.
+    bounds_hit: Vec<&'static str>,
+    posets: Vec<JsonPoset>,
+}
+
+#[derive(Serialize)]
+struct JsonPoset {
+    /// Each subtask's propositions.
+    subtasks: Vec<Vec<String>>,
+    /// `[earlier, later]` subtask indices.
+    precedence: Vec<[usize; 2]>,
+    exclusion: Vec<[usize; 2]>,
+}
+
+/// The `--emit poset` output, as text or JSON.
+pub fn emit_poset(model: &Model, sources: &SourceMap, json: bool) -> Result<String, String> {
+    let (ltl, mission, posets) = mission_posets(model)?;
+    let names = ltl.prop_names();
+    let parts = parts(&mission, sources, &posets);
+    warn_bounds(&parts);
+    if json {
+        let document: Vec<JsonPosetSet> = parts
+            .iter()
+            .map(|Part { rule, rules, set, .. }| JsonPosetSet {
+                rule: *rule,
+                rules: *rules,
+                recurring: set.recurring.iter().map(|&p| names[p as usize].clone()).collect(),
+                bounds_hit: set
+                    .bounds_hit
+                    .iter()
+                    .map(|b| match b {
+                        Bound::Subtasks(_) => "subtasks",
+                        Bound::Posets(_) => "posets",
+                        Bound::Search(_) => "search",
+                    })
+                    .collect(),
+                posets: set
+                    .posets
+                    .iter()
+                    .map(|p| JsonPoset {
+                        subtasks: p
+                            .subtasks
+                            .iter()
+                            .map(|l| l.iter().map(|&i| names[i as usize].clone()).collect())
+                            .collect(),
+                        precedence: p.precedence.iter().map(|&(a, b)| [a, b]).collect(),
+                        exclusion: p.exclusion.iter().map(|&(a, b)| [a, b]).collect(),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let document = serde_json::json!({ "version": 1, "parts": document });
+        return serde_json::to_string_pretty(&document).map_err(|e| e.to_string());
+    }
+    let mut out = String::new();
+    for Part { title, set, .. } in &parts {
+        out.push_str(title);
+        if !set.recurring.is_empty() {
+            let recurring: Vec<&str> = set.recurring.iter().map(|&p| names[p as usize].as_str()).collect();
+            out.push_str(&format!(" (recurring: {})", recurring.join(", ")));
+        }
+        out.push('\n');
+        if set.posets.is_empty() {
+            out.push_str("  no R-poset: no finite task trace meets it\n");
+        }
+        for (k, p) in set.posets.iter().enumerate() {
+            let subtasks = subtask_names(names, p);
+            let listed = if subtasks.is_empty() { "nothing to do".to_string() } else { subtasks.join(", ") };
+            out.push_str(&format!("  R-poset {} of {}: {listed}\n", k + 1, set.posets.len()));
+            for &(a, b) in &p.precedence {
+                out.push_str(&format!("    {} -> {}\n", subtasks[a], subtasks[b]));
+            }
+            for &(a, b) in &p.exclusion {
+                out.push_str(&format!("    {} <not with> {}\n", subtasks[a], subtasks[b]));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// How the task DAG is printed.
+#[derive(Clone, Copy)]
+pub enum DagForm {
+    Text,
+    Json,
+    Dot,
+    Mermaid,
+}
+
+/// The `--emit dag` output.
+pub fn emit_dag(model: &Model, sources: &SourceMap, form: DagForm) -> Result<String, String> {
+    let (ltl, mission, posets) = mission_posets(model)?;
+    warn_bounds(&parts(&mission, sources, &posets));
+    let dag = TaskDag::build(model, &ltl, &posets);
+    Ok(match form {
+        DagForm::Text => dag.to_text(),
+        DagForm::Json => serde_json::to_string_pretty(&dag.to_json()).map_err(|e| e.to_string())?,
+        DagForm::Dot => dag.to_dot(),
+        DagForm::Mermaid => dag.to_mermaid(),
+    })
 }

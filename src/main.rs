@@ -34,10 +34,10 @@ enum Command {
     Compile {
         /// The mission file (checked with everything it imports).
         file: PathBuf,
-        /// What to print: `ltl`, `tgba`, `nba` or `hoa`.
+        /// What to print: `ltl`, `tgba`, `nba`, `hoa`, `poset` or `dag`.
         #[arg(long, value_enum)]
         emit: Emit,
-        /// `text`, `json` or (for automata) `dot`.
+        /// `text`, `json`, `dot` (automata, dag) or `mermaid` (dag).
         #[arg(long, value_enum, default_value = "text")]
         format: OutputFormat,
     },
@@ -69,6 +69,10 @@ enum Emit {
     Nba,
     /// The state-based Büchi automaton in HOA (the same as `nba` in text).
     Hoa,
+    /// The R-posets of the nominal goals, of each rule and of rules that share tasks.
+    Poset,
+    /// The task DAG: task types with precedence, exclusion and priority edges.
+    Dag,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -83,8 +87,10 @@ enum OutputFormat {
     /// Readable text; HOA v1 for automata.
     Text,
     Json,
-    /// Graphviz, for automata.
+    /// Graphviz, for automata and the task DAG.
     Dot,
+    /// A Mermaid flowchart, for the task DAG.
+    Mermaid,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -165,15 +171,31 @@ fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
         return ExitCode::from(1);
     };
     let form = match format {
-        OutputFormat::Text => compile::AutomatonForm::Hoa,
-        OutputFormat::Dot => compile::AutomatonForm::Dot,
-        OutputFormat::Json => compile::AutomatonForm::Stats { json: true },
+        OutputFormat::Text => Some(compile::AutomatonForm::Hoa),
+        OutputFormat::Dot => Some(compile::AutomatonForm::Dot),
+        OutputFormat::Json => Some(compile::AutomatonForm::Stats { json: true }),
+        OutputFormat::Mermaid => None,
     };
-    let output = match emit {
-        Emit::Ltl if matches!(format, OutputFormat::Dot) => Err("`--emit ltl` has no dot form".to_string()),
-        Emit::Ltl => compile::emit_ltl(model, sources, matches!(format, OutputFormat::Json)),
-        Emit::Tgba => compile::emit_automaton(model, form, false),
-        Emit::Nba | Emit::Hoa => compile::emit_automaton(model, form, true),
+    let json = matches!(format, OutputFormat::Json);
+    let output = match (emit, format, form) {
+        (Emit::Ltl | Emit::Poset, OutputFormat::Dot | OutputFormat::Mermaid, _) => {
+            Err("`--emit ltl` and `--emit poset` print as text or json".to_string())
+        }
+        (Emit::Ltl, ..) => compile::emit_ltl(model, sources, json),
+        (Emit::Poset, ..) => compile::emit_poset(model, sources, json),
+        (Emit::Dag, ..) => compile::emit_dag(
+            model,
+            sources,
+            match format {
+                OutputFormat::Text => compile::DagForm::Text,
+                OutputFormat::Json => compile::DagForm::Json,
+                OutputFormat::Dot => compile::DagForm::Dot,
+                OutputFormat::Mermaid => compile::DagForm::Mermaid,
+            },
+        ),
+        (_, _, None) => Err("automata print as text (HOA), json (stats) or dot".to_string()),
+        (Emit::Tgba, _, Some(form)) => compile::emit_automaton(model, form, false),
+        (Emit::Nba | Emit::Hoa, _, Some(form)) => compile::emit_automaton(model, form, true),
     };
     match output {
         Ok(text) => {

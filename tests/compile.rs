@@ -1,5 +1,5 @@
-//! End-to-end tests of `dexterc compile`: snapshots of `--emit ltl` for the
-//! shipped missions, and its exit codes.
+//! End-to-end tests of `dexterc compile`: snapshots of `--emit ltl`,
+//! `poset` and `dag` for the shipped missions, and its exit codes.
 
 use std::process::Command;
 
@@ -36,6 +36,40 @@ fn emit_ltl_of_the_shipped_missions() {
 }
 
 #[test]
+fn rposets_and_task_dags_of_the_shipped_missions() {
+    for mission in [
+        "missions/industrial_emergency.dx",
+        "missions/arctic_protection.dx",
+        "missions/examples/temporal.dx",
+        "missions/examples/priorities.dx",
+    ] {
+        let name = mission.trim_start_matches("missions/").replace(['/', '.'], "_");
+        let run = |emit: &str, format: &str| {
+            let out = dexterc(&["compile", mission, "--emit", emit, "--format", format]);
+            assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+            assert!(out.stderr.is_empty(), "no bound is hit: {}", String::from_utf8_lossy(&out.stderr));
+            String::from_utf8(out.stdout).unwrap()
+        };
+        insta::assert_snapshot!(format!("{name}.poset.text"), run("poset", "text"));
+        insta::assert_snapshot!(format!("{name}.dag.text"), run("dag", "text"));
+        let json: serde_json::Value = serde_json::from_str(&run("dag", "json")).expect("JSON");
+        let nodes = json["nodes"].as_array().unwrap().len();
+        for edge in json["edges"].as_array().unwrap() {
+            assert!(
+                edge["from"].as_u64().unwrap() < nodes as u64 && edge["to"].as_u64().unwrap() < nodes as u64
+            );
+        }
+        let poset: serde_json::Value = serde_json::from_str(&run("poset", "json")).expect("JSON");
+        assert_eq!(poset["version"], 1);
+    }
+    let industrial = "missions/industrial_emergency.dx";
+    let mermaid = dexterc(&["compile", industrial, "--emit", "dag", "--format", "mermaid"]);
+    insta::assert_snapshot!("industrial_emergency.dag.mermaid", String::from_utf8(mermaid.stdout).unwrap());
+    let dot = dexterc(&["compile", industrial, "--emit", "dag", "--format", "dot"]);
+    insta::assert_snapshot!("industrial_emergency.dag.dot", String::from_utf8(dot.stdout).unwrap());
+}
+
+#[test]
 fn compile_exit_codes() {
     let bad = dexterc(&["compile", "tests/diagnostics/cases/E0204_undefined_task.dx", "--emit", "ltl"]);
     assert_eq!(bad.status.code(), Some(1));
@@ -44,7 +78,19 @@ fn compile_exit_codes() {
     assert_eq!(library.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&library.stderr).contains("no mission"));
     assert_eq!(dexterc(&["compile", "missing.dx", "--emit", "ltl"]).status.code(), Some(2));
-    assert_eq!(dexterc(&["compile", "missions/examples/hello.dx", "--emit", "poset"]).status.code(), Some(2));
+    assert_eq!(dexterc(&["compile", "missions/examples/hello.dx", "--emit", "trace"]).status.code(), Some(2));
+    assert_eq!(
+        dexterc(&["compile", "missions/examples/hello.dx", "--emit", "poset", "--format", "dot"])
+            .status
+            .code(),
+        Some(1)
+    );
+    assert_eq!(
+        dexterc(&["compile", "missions/examples/hello.dx", "--emit", "nba", "--format", "mermaid"])
+            .status
+            .code(),
+        Some(1)
+    );
     assert_eq!(
         dexterc(&["compile", "missions/examples/hello.dx", "--emit", "ltl", "--format", "dot"]).status.code(),
         Some(1)

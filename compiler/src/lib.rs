@@ -7,13 +7,16 @@
 
 pub mod automata;
 pub mod check;
+pub mod dag;
 pub mod diagnostic;
 pub mod ltl;
 pub mod model;
 pub mod parse;
+pub mod poset;
 pub mod source;
 pub mod suggest;
 pub mod syntax;
+pub mod trace;
 pub mod units;
 pub mod workspace;
 

@@ -47,13 +47,13 @@ impl Tgba {
     }
 }
 
-struct Components {
-    of: Vec<usize>,
-    count: usize,
+pub(super) struct Components {
+    pub(super) of: Vec<usize>,
+    pub(super) count: usize,
 }
 
 /// Strongly connected components of the nodes marked `live`, iteratively.
-fn tarjan(out: &[Vec<(usize, u64)>], live: &[bool]) -> Components {
+pub(super) fn tarjan(out: &[Vec<(usize, u64)>], live: &[bool]) -> Components {
     let n = out.len();
     let mut index = vec![usize::MAX; n];
     let mut low = vec![0; n];

@@ -15,6 +15,7 @@
 
 pub mod accept;
 pub mod degeneralize;
+pub mod finite;
 pub mod output;
 pub mod reduce;
 

@@ -104,6 +104,11 @@ impl Ltl {
         if value { self.tt() } else { self.ff() }
     }
 
+    /// The index of a proposition the store has seen, without adding it.
+    pub fn prop_index(&self, name: &str) -> Option<u32> {
+        self.prop_ids.get(name).copied()
+    }
+
     pub fn prop(&mut self, name: &str) -> Formula {
         let index = match self.prop_ids.get(name) {
             Some(&i) => i,

@@ -1,0 +1,170 @@
+//! An automaton read on finite words: a finite task trace is followed by
+//! nothing happening, so a word `w` is accepted when `w ∅^ω` is. A state is
+//! *final* when `∅^ω` is accepted from it, and *live* when some word leads
+//! from it to a final state; runs are kept as sets of live states, so a
+//! dead end shows as the empty set at once.
+
+use super::Tgba;
+use super::accept::tarjan;
+
+/// A TGBA with what finite words need: edges by source, final and live
+/// states.
+#[derive(Clone, Debug)]
+pub struct FiniteWords {
+    pub tgba: Tgba,
+    /// Edge indices by source state.
+    out: Vec<Vec<usize>>,
+    pub final_states: Vec<bool>,
+    pub live: Vec<bool>,
+    /// Live and reachable from the initial state through live states.
+    reachable: Vec<bool>,
+}
+
+impl FiniteWords {
+    pub fn new(tgba: Tgba) -> Self {
+        let n = tgba.states.len();
+        let mut out = vec![Vec::new(); n];
+        for (index, edge) in tgba.edges.iter().enumerate() {
+            out[edge.from].push(index);
+        }
+        let final_states = empty_forever(&tgba);
+        // Live: final, or an edge to a live state (backward reachability).
+        let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for edge in &tgba.edges {
+            into[edge.to].push(edge.from);
+        }
+        let mut live = final_states.clone();
+        let mut stack: Vec<usize> = (0..n).filter(|&s| live[s]).collect();
+        while let Some(state) = stack.pop() {
+            for &from in &into[state] {
+                if !live[from] {
+                    live[from] = true;
+                    stack.push(from);
+                }
+            }
+        }
+        let mut reachable = vec![false; n];
+        let mut stack: Vec<usize> = Vec::new();
+        if live.first().copied().unwrap_or(false) {
+            reachable[0] = true;
+            stack.push(0);
+        }
+        while let Some(state) = stack.pop() {
+            for &e in &out[state] {
+                let to = tgba.edges[e].to;
+                if live[to] && !reachable[to] {
+                    reachable[to] = true;
+                    stack.push(to);
+                }
+            }
+        }
+        FiniteWords { tgba, out, final_states, live, reachable }
+    }
+
+    /// Whether some run can read `letter` somewhere and stay live.
+    pub fn possible(&self, letter: &[u32]) -> bool {
+        (0..self.tgba.states.len()).any(|s| self.reachable[s] && !self.successors(s, letter).is_empty())
+    }
+
+    /// The live states a run may be in before any letter.
+    pub fn initial(&self) -> Vec<usize> {
+        if self.live.first().copied().unwrap_or(false) { vec![0] } else { Vec::new() }
+    }
+
+    /// The live states after reading `letter` (sorted proposition indices)
+    /// from any of `states`.
+    pub fn step(&self, states: &[usize], letter: &[u32]) -> Vec<usize> {
+        let mut next: Vec<usize> = states
+            .iter()
+            .flat_map(|&s| self.out[s].iter().map(|&e| &self.tgba.edges[e]))
+            .filter(|e| self.live[e.to] && e.label.holds(letter))
+            .map(|e| e.to)
+            .collect();
+        next.sort_unstable();
+        next.dedup();
+        next
+    }
+
+    /// The live successors of one state on `letter`.
+    pub fn successors(&self, state: usize, letter: &[u32]) -> Vec<usize> {
+        self.step(&[state], letter)
+    }
+
+    pub fn any_final(&self, states: &[usize]) -> bool {
+        states.iter().any(|&s| self.final_states[s])
+    }
+
+    /// Whether `word ∅^ω` is accepted.
+    pub fn accepts(&self, word: &[Vec<u32>]) -> bool {
+        let mut states = self.initial();
+        for letter in word {
+            if states.is_empty() {
+                return false;
+            }
+            states = self.step(&states, letter);
+        }
+        self.any_final(&states)
+    }
+
+    /// Whether every live state can wait: it has a self-loop that holds when
+    /// nothing happens. Then letters over other propositions can be put
+    /// anywhere in an accepted word and it stays accepted, which is what
+    /// lets independent parts of a mission be combined without a product.
+    pub fn waits_everywhere(&self) -> bool {
+        (0..self.tgba.states.len()).filter(|&s| self.live[s]).all(|s| {
+            self.out[s].iter().map(|&e| &self.tgba.edges[e]).any(|e| e.to == s && e.label.holds(&[]))
+        })
+    }
+
+    /// Propositions some edge needs to hold, sorted.
+    pub fn positive_props(&self) -> Vec<u32> {
+        let mut props: Vec<u32> =
+            self.tgba.edges.iter().flat_map(|e| e.label.positive.iter().copied()).collect();
+        props.sort_unstable();
+        props.dedup();
+        props
+    }
+}
+
+/// For each state, whether `∅^ω` is accepted from it: the edges that hold
+/// on the empty letter reach a strongly connected component whose inner
+/// edges meet every acceptance set.
+fn empty_forever(tgba: &Tgba) -> Vec<bool> {
+    let n = tgba.states.len();
+    let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n];
+    for edge in tgba.edges.iter().filter(|e| e.label.holds(&[])) {
+        out[edge.from].push((edge.to, edge.acceptance));
+    }
+    let components = tarjan(&out, &vec![true; n]);
+    let all = tgba.all_sets();
+    let mut marks = vec![0u64; components.count];
+    let mut cyclic = vec![false; components.count];
+    for (from, edges) in out.iter().enumerate() {
+        for &(to, acceptance) in edges {
+            let c = components.of[from];
+            if c == components.of[to] {
+                marks[c] |= acceptance;
+                cyclic[c] = true;
+            }
+        }
+    }
+    let mut accepting: Vec<bool> =
+        (0..n).map(|s| cyclic[components.of[s]] && marks[components.of[s]] & all == all).collect();
+    // Backwards along empty-letter edges.
+    let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (from, edges) in out.iter().enumerate() {
+        for &(to, _) in edges {
+            into[to].push(from);
+        }
+    }
+    let mut stack: Vec<usize> = (0..n).filter(|&s| accepting[s]).collect();
+    while let Some(state) = stack.pop() {
+        for &from in &into[state] {
+            if !accepting[from] {
+                accepting[from] = true;
+                stack.push(from);
+            }
+        }
+    }
+    accepting
+}

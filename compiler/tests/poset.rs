@@ -1,0 +1,266 @@
+//! R-posets against an independent oracle: the store's direct evaluation
+//! of the formula on the finite word followed by nothing (`w ∅^ω`).
+//! Random formulas (size up to 15, three propositions) and every word of
+//! up to three non-empty letters:
+//! - every order of an R-poset's subtasks that keeps its precedences is
+//!   accepted (soundness);
+//! - every accepted word does the subtasks of some R-poset, several
+//!   subtasks perhaps in one letter (no way of meeting the formula is
+//!   missed);
+//! - every accepted word doing exactly an R-poset's subtasks respects the
+//!   orders of one R-poset of those subtasks;
+//! - no accepted word does an exclusive pair in one letter.
+
+use dexter_compiler::ltl::eval::Lasso;
+use dexter_compiler::ltl::{Formula, Ltl, Node};
+use dexter_compiler::poset::{Limits, PosetSet, RPoset, conjuncts, rposets};
+use proptest::prelude::*;
+
+const PROPS: [&str; 3] = ["a", "b", "c"];
+
+fn formula() -> impl Strategy<Value = String> {
+    let leaf = prop_oneof![
+        4 => (0..3usize).prop_map(|i| PROPS[i].to_string()),
+        1 => (0..3usize).prop_map(|i| format!("!{}", PROPS[i])),
+        1 => Just("true".to_string()),
+    ];
+    leaf.prop_recursive(4, 15, 2, |inner| {
+        prop_oneof![
+            3 => inner.clone().prop_map(|x| format!("F ({x})")),
+            1 => inner.clone().prop_map(|x| format!("X ({x})")),
+            1 => inner.clone().prop_map(|x| format!("G ({x})")),
+            1 => inner.clone().prop_map(|x| format!("!({x})")),
+            3 => (inner.clone(), inner.clone()).prop_map(|(x, y)| format!("({x}) & ({y})")),
+            2 => (inner.clone(), inner.clone()).prop_map(|(x, y)| format!("({x}) | ({y})")),
+            2 => (inner.clone(), inner.clone()).prop_map(|(x, y)| format!("({x}) U ({y})")),
+            1 => (inner.clone(), inner).prop_map(|(x, y)| format!("({x}) W ({y})")),
+        ]
+    })
+}
+
+/// The formula the R-posets are of: `G F x` conjuncts read as `F x`.
+fn finite_reading(ltl: &mut Ltl, f: Formula) -> Formula {
+    let parts: Vec<Formula> = conjuncts(ltl, f)
+        .into_iter()
+        .map(|c| match ltl.node(c).clone() {
+            Node::Globally(g) => match ltl.node(g).clone() {
+                Node::Finally(x) => ltl.finally(x),
+                _ => c,
+            },
+            _ => c,
+        })
+        .collect();
+    ltl.and_all(parts)
+}
+
+fn accepted(ltl: &Ltl, f: Formula, word: &[Vec<u32>]) -> bool {
+    ltl.eval(f, &Lasso { prefix: word.to_vec(), cycle: vec![vec![]] })
+}
+
+/// Every word of 0 to 3 letters, each a non-empty set of the propositions.
+fn words(props: &[u32]) -> Vec<Vec<Vec<u32>>> {
+    let letters: Vec<Vec<u32>> = (1..(1u32 << props.len()))
+        .map(|bits| props.iter().enumerate().filter(|(i, _)| bits & (1 << i) != 0).map(|(_, &p)| p).collect())
+        .collect();
+    let mut all = vec![vec![]];
+    let mut layer: Vec<Vec<Vec<u32>>> = vec![vec![]];
+    for _ in 0..3 {
+        layer = layer
+            .iter()
+            .flat_map(|w| {
+                letters.iter().map(move |l| {
+                    let mut w = w.clone();
+                    w.push(l.clone());
+                    w
+                })
+            })
+            .collect();
+        all.extend(layer.iter().cloned());
+    }
+    all
+}
+
+/// Orders of the poset's subtasks that keep its precedences.
+fn extensions(p: &RPoset) -> Vec<Vec<usize>> {
+    fn go(p: &RPoset, placed: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        if placed.len() == p.subtasks.len() {
+            out.push(placed.clone());
+            return;
+        }
+        for x in 0..p.subtasks.len() {
+            let ready =
+                !placed.contains(&x) && p.precedence.iter().all(|&(a, b)| b != x || placed.contains(&a));
+            if ready {
+                placed.push(x);
+                go(p, placed, out);
+                placed.pop();
+            }
+        }
+    }
+    let mut out = Vec::new();
+    go(p, &mut Vec::new(), &mut out);
+    out
+}
+
+/// Whether the poset's subtasks can be put on positions of `word`, each
+/// inside its letter (several in one letter if their union fits).
+fn done_by(p: &RPoset, word: &[Vec<u32>]) -> bool {
+    fn go(p: &RPoset, word: &[Vec<u32>], i: usize, used: &mut Vec<Vec<u32>>) -> bool {
+        if i == p.subtasks.len() {
+            return true;
+        }
+        for at in 0..word.len() {
+            let mut union = used[at].clone();
+            union.extend(&p.subtasks[i]);
+            union.sort_unstable();
+            union.dedup();
+            if union.iter().all(|x| word[at].contains(x)) {
+                let saved = std::mem::replace(&mut used[at], union);
+                if go(p, word, i + 1, used) {
+                    return true;
+                }
+                used[at] = saved;
+            }
+        }
+        false
+    }
+    go(p, word, 0, &mut vec![Vec::new(); word.len()])
+}
+
+fn sorted(mut letters: Vec<Vec<u32>>) -> Vec<Vec<u32>> {
+    letters.sort();
+    letters
+}
+
+fn check(text: &str) -> Result<(), TestCaseError> {
+    let mut ltl = Ltl::new();
+    for p in PROPS {
+        ltl.prop(p);
+    }
+    let f = ltl.parse(text).expect("generated formulas parse");
+    let set: PosetSet = match rposets(&mut ltl, f, &Limits::default()) {
+        Ok(set) => set,
+        Err(_) => return Ok(()),
+    };
+    let reading = finite_reading(&mut ltl, f);
+    for p in &set.posets {
+        if p.subtasks.len() <= 6 {
+            for order in extensions(p) {
+                let word: Vec<Vec<u32>> = order.iter().map(|&i| p.subtasks[i].clone()).collect();
+                prop_assert!(
+                    accepted(&ltl, reading, &word),
+                    "{text}: {p:?} allows {word:?}, which is rejected"
+                );
+            }
+        }
+    }
+    if !set.bounds_hit.is_empty() {
+        return Ok(());
+    }
+    let props = [0, 1, 2];
+    for word in words(&props) {
+        if !accepted(&ltl, reading, &word) {
+            continue;
+        }
+        prop_assert!(
+            set.posets.iter().any(|p| done_by(p, &word)),
+            "{text}: accepted {word:?} does the subtasks of no R-poset in {:?}",
+            set.posets
+        );
+        let content = sorted(word.clone());
+        let same: Vec<&RPoset> =
+            set.posets.iter().filter(|p| sorted(p.subtasks.clone()) == content).collect();
+        if !same.is_empty() {
+            prop_assert!(
+                same.iter().any(|p| p.allows(&word)),
+                "{text}: accepted {word:?} respects no R-poset of its subtasks: {same:?}"
+            );
+        }
+        for p in &set.posets {
+            for &(a, b) in &p.exclusion {
+                let mut both: Vec<u32> = p.subtasks[a].iter().chain(&p.subtasks[b]).copied().collect();
+                both.sort_unstable();
+                both.dedup();
+                prop_assert!(
+                    !word.contains(&both),
+                    "{text}: accepted {word:?} does exclusive {both:?} together"
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+
+    #[test]
+    fn rposets_agree_with_direct_evaluation(text in formula()) {
+        check(&text)?;
+    }
+}
+
+#[test]
+fn known_formulas_have_the_expected_rposets() {
+    let cases: &[(&str, &str)] = &[
+        ("F a & F b", "a, b"),
+        ("!b U a & F b", "b, a; a<b"),
+        ("F (a & F b)", "a, b; a<b"),
+        ("F a & F b & G !(a & b)", "a, b; a#b"),
+        ("(F a & F b) | F c", "c | a, b"),
+        ("F (a & b)", "a&b"),
+        ("G F a & F b", "a, b"),
+        ("a U b", "b"),
+        ("true", ""),
+        ("F a & G !a", "none"),
+    ];
+    for (text, expected) in cases {
+        let mut ltl = Ltl::new();
+        let f = ltl.parse(text).unwrap();
+        let set = rposets(&mut ltl, f, &Limits::default()).unwrap();
+        let names = ltl.prop_names().to_vec();
+        let shown: Vec<String> = set
+            .posets
+            .iter()
+            .map(|p| {
+                let name = |i: usize| {
+                    p.subtasks[i].iter().map(|&x| names[x as usize].as_str()).collect::<Vec<_>>().join("&")
+                };
+                let mut parts = vec![(0..p.subtasks.len()).map(name).collect::<Vec<_>>().join(", ")];
+                parts.extend(p.precedence.iter().map(|&(a, b)| format!("{}<{}", name(a), name(b))));
+                parts.extend(p.exclusion.iter().map(|&(a, b)| format!("{}#{}", name(a), name(b))));
+                parts.join("; ")
+            })
+            .collect();
+        let shown = if shown.is_empty() { "none".to_string() } else { shown.join(" | ") };
+        assert_eq!(&shown, expected, "{text}");
+    }
+}
+
+#[test]
+fn independent_parts_combine_without_blowing_up() {
+    // Nine independent goals: one R-poset, found without a 2^9-state product.
+    let mut ltl = Ltl::new();
+    let text = (0..9).map(|i| format!("F t{i}")).collect::<Vec<_>>().join(" & ");
+    let f = ltl.parse(&text).unwrap();
+    let set = rposets(&mut ltl, f, &Limits::default()).unwrap();
+    assert_eq!(set.posets.len(), 1);
+    assert_eq!(set.posets[0].subtasks.len(), 9);
+    assert!(set.posets[0].precedence.is_empty() && set.bounds_hit.is_empty());
+}
+
+#[test]
+fn propositions_match_as_whole_symbols() {
+    // `ext` is not `ext_sf`: ordering one says nothing of the other.
+    let mut ltl = Ltl::new();
+    let f = ltl.parse("!ext U ext_sf & F ext & F ext_sf_2").unwrap();
+    let set = rposets(&mut ltl, f, &Limits::default()).unwrap();
+    let names = ltl.prop_names();
+    let p = &set.posets[0];
+    let pairs: Vec<(String, String)> = p
+        .precedence
+        .iter()
+        .map(|&(a, b)| (names[p.subtasks[a][0] as usize].clone(), names[p.subtasks[b][0] as usize].clone()))
+        .collect();
+    assert_eq!(pairs, vec![("ext_sf".to_string(), "ext".to_string())]);
+}
