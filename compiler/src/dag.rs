@@ -221,7 +221,12 @@ impl TaskDag {
         let edges: Vec<(NodeIndex, NodeIndex, Relation)> = self
             .graph
             .edges_directed(template, petgraph::Direction::Outgoing)
-            .chain(self.graph.edges_directed(template, petgraph::Direction::Incoming))
+            // A self-loop is outgoing and incoming: copy it once.
+            .chain(
+                self.graph
+                    .edges_directed(template, petgraph::Direction::Incoming)
+                    .filter(|e| e.source() != template),
+            )
             .filter(|e| {
                 self.graph[e.source()].instance.is_none() && self.graph[e.target()].instance.is_none()
             })
