@@ -63,7 +63,7 @@ impl Tgba {
         // An accepting state without edges keeps its flag through the
         // reduction only by its edges; such a state accepts nothing anyway.
         let states = pairs.iter().map(|&(state, _)| self.states[state]).collect();
-        let tgba = Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }.reduce();
+        let tgba = Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }.reduce().simulate();
         // Edge marks are the source's acceptance, so reduction kept them.
         let mut accepting = vec![false; tgba.states.len()];
         for edge in &tgba.edges {

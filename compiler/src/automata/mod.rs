@@ -18,6 +18,7 @@ pub mod degeneralize;
 pub mod finite;
 pub mod output;
 pub mod reduce;
+pub mod simulate;
 
 use std::collections::HashMap;
 
@@ -270,6 +271,11 @@ impl Tgba {
     /// normal form first). `max_states` bounds the work.
     pub fn from_ltl(ltl: &mut Ltl, f: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
         let initial = ltl.nnf(f);
+        Self::tableau(ltl, initial, max_states)
+    }
+
+    /// The tableau translation of `initial`, in negation normal form.
+    fn tableau(ltl: &mut Ltl, initial: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
         let mut translator = Translator { ltl, expansions: HashMap::new(), eventualities: HashMap::new() };
         let mut states = vec![initial];
         let mut index: HashMap<Formula, usize> = HashMap::from([(initial, 0)]);
@@ -301,7 +307,7 @@ impl Tgba {
             edge.acceptance &= mask;
         }
         let props = translator.ltl.prop_names().to_vec();
-        Ok(Tgba { states, edges, acceptance_sets: sets, props }.reduce())
+        Ok(Tgba { states, edges, acceptance_sets: sets, props }.reduce().simulate())
     }
 
     /// The marks of all acceptance sets.
