@@ -105,3 +105,65 @@ pub(super) fn tarjan(out: &[Vec<(usize, u64)>], live: &[bool]) -> Components {
     }
     Components { of, count }
 }
+
+/// The strongly connected components of an automaton's states, and which
+/// of them are accepting: some cycle inside meets every acceptance set.
+pub(super) struct SccInfo {
+    pub(super) of: Vec<usize>,
+    pub(super) accepting: Vec<bool>,
+}
+
+impl Tgba {
+    pub(super) fn sccs(&self) -> SccInfo {
+        let n = self.states.len();
+        let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n];
+        for edge in &self.edges {
+            out[edge.from].push((edge.to, edge.acceptance));
+        }
+        let components = tarjan(&out, &vec![true; n]);
+        let all = self.all_sets();
+        let mut marks = vec![0u64; components.count];
+        let mut cyclic = vec![false; components.count];
+        for edge in &self.edges {
+            let c = components.of[edge.from];
+            if c == components.of[edge.to] {
+                marks[c] |= edge.acceptance;
+                cyclic[c] = true;
+            }
+        }
+        let accepting = (0..components.count).map(|c| cyclic[c] && marks[c] & all == all).collect();
+        SccInfo { of: components.of, accepting }
+    }
+
+    /// The automaton without states from which no accepting cycle can be
+    /// reached (their words are all rejected); state 0 stays, perhaps with
+    /// no edges.
+    pub fn trim(&self) -> Tgba {
+        let n = self.states.len();
+        let info = self.sccs();
+        let mut useful: Vec<bool> = (0..n).map(|s| info.accepting[info.of[s]]).collect();
+        let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for edge in &self.edges {
+            into[edge.to].push(edge.from);
+        }
+        let mut stack: Vec<usize> = (0..n).filter(|&s| useful[s]).collect();
+        while let Some(state) = stack.pop() {
+            for &from in &into[state] {
+                if !useful[from] {
+                    useful[from] = true;
+                    stack.push(from);
+                }
+            }
+        }
+        if useful.iter().all(|&u| u) {
+            return self.clone();
+        }
+        let kept = Tgba {
+            states: self.states.clone(),
+            edges: self.edges.iter().filter(|e| useful[e.from] && useful[e.to]).cloned().collect(),
+            acceptance_sets: self.acceptance_sets,
+            props: self.props.clone(),
+        };
+        kept.reachable()
+    }
+}

@@ -1,7 +1,9 @@
 //! Generalised to state-based Büchi acceptance: each state carries a level
 //! (how many acceptance sets were met, in order, since the last accepting
-//! visit); a state is accepting at the top level. Bisimilar states are
-//! merged afterwards.
+//! visit); a state is accepting at the top level. Levels are kept only in
+//! accepting strongly connected components (Spot's SCC-aware
+//! degeneralisation); useless states are trimmed and the result reduced by
+//! bisimulation and simulation.
 
 use std::collections::HashMap;
 
@@ -39,14 +41,29 @@ impl Tgba {
         for edge in &self.edges {
             by_source[edge.from].push(edge);
         }
+        // Levels matter only inside accepting components: elsewhere every
+        // state keeps level 0, and an edge entering a component may take
+        // any level, so it takes the one its target was first given.
+        let info = self.sccs();
+        let mut first_level: Vec<Option<usize>> = vec![None; self.states.len()];
+        first_level[0] = Some(initial_level);
         let mut at = 0;
         while at < pairs.len() {
             let (state, level) = pairs[at];
             for edge in &by_source[state] {
-                let mut next = if level == n { 0 } else { level };
-                while next < n && edge.acceptance >> next & 1 == 1 {
-                    next += 1;
-                }
+                let target = info.of[edge.to];
+                let next = if !info.accepting[target] {
+                    0
+                } else if info.of[state] != target && first_level[edge.to].is_some() {
+                    first_level[edge.to].unwrap_or(0)
+                } else {
+                    let mut next = if level == n { 0 } else { level };
+                    while next < n && edge.acceptance >> next & 1 == 1 {
+                        next += 1;
+                    }
+                    next
+                };
+                first_level[edge.to].get_or_insert(next);
                 let key = (edge.to, next);
                 let to = *ids.entry(key).or_insert_with(|| {
                     pairs.push(key);
@@ -63,7 +80,8 @@ impl Tgba {
         // An accepting state without edges keeps its flag through the
         // reduction only by its edges; such a state accepts nothing anyway.
         let states = pairs.iter().map(|&(state, _)| self.states[state]).collect();
-        let tgba = Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }.reduce().simulate();
+        let tgba =
+            Tgba { states, edges, acceptance_sets: 1, props: self.props.clone() }.trim().reduce().simulate();
         // Edge marks are the source's acceptance, so reduction kept them.
         let mut accepting = vec![false; tgba.states.len()];
         for edge in &tgba.edges {

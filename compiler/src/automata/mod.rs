@@ -271,6 +271,7 @@ impl Tgba {
     /// normal form first). `max_states` bounds the work.
     pub fn from_ltl(ltl: &mut Ltl, f: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
         let initial = ltl.nnf(f);
+        let initial = ltl.simplify(initial);
         Self::tableau(ltl, initial, max_states)
     }
 
@@ -307,7 +308,7 @@ impl Tgba {
             edge.acceptance &= mask;
         }
         let props = translator.ltl.prop_names().to_vec();
-        Ok(Tgba { states, edges, acceptance_sets: sets, props }.reduce().simulate())
+        Ok(Tgba { states, edges, acceptance_sets: sets, props }.trim().reduce().simulate())
     }
 
     /// The marks of all acceptance sets.

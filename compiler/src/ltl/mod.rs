@@ -10,6 +10,7 @@
 pub mod eval;
 pub mod lower;
 pub mod parse;
+pub mod simplify;
 
 use std::collections::HashMap;
 
