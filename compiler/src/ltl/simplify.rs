@@ -7,6 +7,9 @@
 //!   gives `F e = e` and `a U e = e`; a purely universal `u` (true of every
 //!   suffix of a word it is true of) gives `G u = u` and `a R u = u`; a
 //!   formula both gives `X s = s` (Etessami and Holzmann; Babiak et al.);
+//!   and, with the same classes, `G (a & e) = G a & G e`, `G X e = G e`,
+//!   `G F (a & e) = G F a & G F e`, `F X u = F u`, `F G (a | u) = F G a |
+//!   F G u` (not `F (a | b) = F a | F b`, which would undo `G F` merging);
 //! - `f & g` is false and `f | g` true when `g` is the negation of `f`.
 
 use std::collections::HashMap;
@@ -26,7 +29,7 @@ impl Ltl {
     pub fn simplify(&mut self, f: Formula) -> Formula {
         let mut classes = Classes::default();
         let mut current = f;
-        for _ in 0..4 {
+        for _ in 0..8 {
             let mut memo = HashMap::new();
             let next = self.rewrite(current, &mut memo, &mut classes);
             if next == current {
@@ -92,14 +95,70 @@ impl Ltl {
         result
     }
 
-    /// The rules that need the eventual/universal classes, at the root.
+    /// The rules that need the eventual/universal classes, at the root;
+    /// a rewritten formula is rewritten again.
     fn by_class(&mut self, f: Formula, classes: &mut Classes) -> Formula {
-        match self.node(f).clone() {
+        let rewritten = match self.node(f).clone() {
             Node::Finally(g) | Node::Until(_, g) if self.eventual(g, classes) => g,
             Node::Globally(g) | Node::Release(_, g) if self.universal(g, classes) => g,
             Node::Next(g) if self.eventual(g, classes) && self.universal(g, classes) => g,
+            Node::Globally(g) => match self.node(g).clone() {
+                // G (a & e) = G a & G e, for e eventual (then `G e` can
+                // shrink further); splitting every conjunction only
+                // multiplies the tableau's terms.
+                Node::And(operands) if operands.iter().any(|&o| self.eventual(o, classes)) => {
+                    let parts: Vec<Formula> = operands.into_iter().map(|o| self.globally(o)).collect();
+                    self.and_all(parts)
+                }
+                // G X e = X G e = G e, since G e is then suspendable.
+                Node::Next(h) if self.eventual(h, classes) => self.globally(h),
+                // G F (a & e) = G F a & G F e, for e eventual: e met
+                // infinitely often is met everywhere.
+                Node::Finally(x) => match self.node(x).clone() {
+                    Node::And(operands) if operands.iter().any(|&o| self.eventual(o, classes)) => {
+                        let (eventual, rest): (Vec<Formula>, Vec<Formula>) =
+                            operands.into_iter().partition(|&o| self.eventual(o, classes));
+                        let mut parts: Vec<Formula> =
+                            eventual.into_iter().map(|e| self.globally(e)).collect();
+                        if !rest.is_empty() {
+                            let rest = self.and_all(rest);
+                            let rest = self.finally(rest);
+                            parts.push(self.globally(rest));
+                        }
+                        self.and_all(parts)
+                    }
+                    _ => f,
+                },
+                _ => f,
+            },
+            Node::Finally(g) => match self.node(g).clone() {
+                // F X u = X F u = F u, since F u is then suspendable.
+                Node::Next(h) if self.universal(h, classes) => self.finally(h),
+                // F G (a | u) = F G a | F G u, for u universal.
+                Node::Globally(x) => match self.node(x).clone() {
+                    Node::Or(operands) if operands.iter().any(|&o| self.universal(o, classes)) => {
+                        let (universal, rest): (Vec<Formula>, Vec<Formula>) =
+                            operands.into_iter().partition(|&o| self.universal(o, classes));
+                        let mut parts: Vec<Formula> =
+                            universal.into_iter().map(|u| self.finally(u)).collect();
+                        if !rest.is_empty() {
+                            let rest = self.or_all(rest);
+                            let rest = self.globally(rest);
+                            parts.push(self.finally(rest));
+                        }
+                        self.or_all(parts)
+                    }
+                    _ => f,
+                },
+                _ => f,
+            },
             _ => f,
+        };
+        if rewritten == f {
+            return f;
         }
+        let mut memo = HashMap::new();
+        self.rewrite(rewritten, &mut memo, classes)
     }
 
     /// `&` (or `|`) of `parts` with `X` operands merged, `G F` (in `|`) or
