@@ -30,7 +30,7 @@
 //! R-posets, which is exact when each part's automaton can wait in every
 //! live state (otherwise the parts are solved together).
 
-use std::collections::{HashMap, HashSet};
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::automata::finite::FiniteWords;
 use crate::automata::{Tgba, TranslationError};
@@ -288,7 +288,7 @@ fn minimal_contents(
     let within = |small: &[u8], big: &[u8]| small.iter().zip(big).all(|(s, b)| s <= b);
     let mut layer: Vec<(Vec<u8>, Vec<usize>)> = vec![(vec![0; letters.len()], fw.initial())];
     let mut found: Vec<Vec<u8>> = Vec::new();
-    let mut reached: HashMap<Vec<usize>, Vec<Vec<u8>>> = HashMap::new();
+    let mut reached: HashMap<Vec<usize>, Vec<Vec<u8>>> = HashMap::default();
     let mut nodes = 0usize;
     for _size in 0..limits.subtasks {
         let mut next = Vec::new();
@@ -348,7 +348,7 @@ fn cover(
     let full = if k == 64 { u64::MAX } else { (1u64 << k) - 1 };
     let mut posets: Vec<RPoset> = Vec::new();
     // Placed positions and states from which no order is accepted.
-    let mut dead: HashSet<(u64, Vec<usize>)> = HashSet::new();
+    let mut dead: HashSet<(u64, Vec<usize>)> = HashSet::default();
     // (placed, states, next position to try, whether an accepted order
     // was found below).
     let mut stack: Vec<(u64, Vec<usize>, usize, bool)> = vec![(0, fw.initial(), 0, false)];
@@ -465,7 +465,7 @@ fn rejected_extension(fw: &FiniteWords, word: &[Vec<u32>], before: &[u64], budge
     let complete = |order: &mut Vec<usize>, placed: u64| {
         order.extend((0..k).filter(|&i| placed & (1 << i) == 0));
     };
-    let mut seen: HashSet<(u64, Vec<usize>)> = HashSet::new();
+    let mut seen: HashSet<(u64, Vec<usize>)> = HashSet::default();
     // (placed, states, next position to try); `order` is the path's order.
     let mut stack: Vec<(u64, Vec<usize>, usize)> = vec![(0, fw.initial(), 0)];
     let mut order: Vec<usize> = Vec::new();

@@ -5,7 +5,7 @@
 //! degeneralisation); useless states are trimmed and the result reduced by
 //! bisimulation and simulation.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use super::{Edge, Tgba};
 
@@ -34,7 +34,7 @@ impl Tgba {
         // The initial level changes no run's acceptance; starting at the
         // top (as if acceptance had just been seen) often makes the initial
         // state one that runs come back to, saving a copy of it.
-        let mut ids: HashMap<(usize, usize), usize> = HashMap::from([((0, initial_level), 0)]);
+        let mut ids: HashMap<(usize, usize), usize> = HashMap::from_iter([((0, initial_level), 0)]);
         let mut pairs = vec![(0usize, initial_level)];
         let mut edges = Vec::new();
         let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];

@@ -20,7 +20,9 @@ pub mod output;
 pub mod reduce;
 pub mod simulate;
 
-use std::collections::HashMap;
+use std::sync::Arc;
+
+use rustc_hash::FxHashMap as HashMap;
 
 use crate::ltl::{Formula, Ltl, Node};
 
@@ -41,7 +43,8 @@ impl Label {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Edge {
     pub from: usize,
-    pub label: Label,
+    /// Shared: copies of an automaton share their labels.
+    pub label: Arc<Label>,
     pub to: usize,
     /// Bit `i` set: the edge is in acceptance set `i`.
     pub acceptance: u64,
@@ -142,7 +145,7 @@ fn subset<T: Ord>(small: &[T], large: &[T]) -> bool {
 const SUBSUMPTION_LIMIT: usize = 2048;
 
 fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
-    terms.sort();
+    terms.sort_unstable();
     terms.dedup();
     if terms.len() > SUBSUMPTION_LIMIT {
         return terms;
@@ -150,7 +153,7 @@ fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
     let mut kept: Vec<Term> = Vec::with_capacity(terms.len());
     // Fewer requirements first, so subsuming terms are kept before the
     // terms they subsume.
-    terms.sort_by_key(|t| {
+    terms.sort_by_cached_key(|t| {
         t.positive.len() + t.negative.len() + t.next.len() + t.postponed.count_ones() as usize
     });
     for term in terms {
@@ -158,7 +161,7 @@ fn simplify(mut terms: Vec<Term>) -> Vec<Term> {
             kept.push(term);
         }
     }
-    kept.sort();
+    kept.sort_unstable();
     kept
 }
 
@@ -166,13 +169,23 @@ fn product(a: &[Term], b: &[Term]) -> Result<Vec<Term>, TranslationError> {
     if a.len().saturating_mul(b.len()) > MAX_TERMS {
         return Err(TranslationError::TooManyTerms(MAX_TERMS));
     }
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(a.len() * b.len());
     for x in a {
         for y in b {
             if let Some(t) = x.and(y) {
                 out.push(t);
             }
         }
+    }
+    // Two simplified sets over disjoint literals, obligations and
+    // eventualities: no product term can subsume another, so only the
+    // order needs restoring. (The masks are Bloom filters: disjoint masks
+    // mean disjoint sets; overlapping ones are simplified as usual.)
+    let union = |terms: &[Term]| terms.iter().fold((0u64, 0u64), |(m, p), t| (m | t.mask, p | t.postponed));
+    let ((mask_a, post_a), (mask_b, post_b)) = (union(a), union(b));
+    if mask_a & mask_b == 0 && post_a & post_b == 0 {
+        out.sort_unstable();
+        return Ok(out);
     }
     Ok(simplify(out))
 }
@@ -277,9 +290,10 @@ impl Tgba {
 
     /// The tableau translation of `initial`, in negation normal form.
     fn tableau(ltl: &mut Ltl, initial: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
-        let mut translator = Translator { ltl, expansions: HashMap::new(), eventualities: HashMap::new() };
+        let mut translator =
+            Translator { ltl, expansions: HashMap::default(), eventualities: HashMap::default() };
         let mut states = vec![initial];
-        let mut index: HashMap<Formula, usize> = HashMap::from([(initial, 0)]);
+        let mut index: HashMap<Formula, usize> = HashMap::from_iter([(initial, 0)]);
         let mut edges = Vec::new();
         let mut at = 0;
         while at < states.len() {
@@ -297,7 +311,7 @@ impl Tgba {
                         states.len() - 1
                     }
                 };
-                let label = Label { positive: term.positive, negative: term.negative };
+                let label = Arc::new(Label { positive: term.positive, negative: term.negative });
                 edges.push(Edge { from: at, label, to, acceptance: !term.postponed });
             }
             at += 1;

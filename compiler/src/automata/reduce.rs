@@ -3,12 +3,12 @@
 //! found by partition refinement. Sound for any acceptance on edges, since
 //! bisimilar states have the same runs up to the classes they pass.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use super::{Edge, Label, Tgba};
 
-/// A state's class and its outgoing edges (label, marks, target class).
-type Signature = (usize, Vec<(Label, u64, usize)>);
+/// A state's class and its outgoing edges (label id, marks, target class).
+type Signature = (usize, Vec<(u32, u64, usize)>);
 
 impl Tgba {
     /// The automaton with bisimilar states merged and repeated edges
@@ -19,15 +19,31 @@ impl Tgba {
         for edge in &self.edges {
             by_source[edge.from].push(edge);
         }
+        // Labels by id, so signatures are plain numbers.
+        let mut label_ids: HashMap<&Label, u32> = HashMap::default();
+        let label_of: Vec<u32> = self
+            .edges
+            .iter()
+            .map(|e| {
+                let fresh = label_ids.len() as u32;
+                *label_ids.entry(&e.label).or_insert(fresh)
+            })
+            .collect();
+        let mut by_source_ids: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (i, edge) in self.edges.iter().enumerate() {
+            by_source_ids[edge.from].push(i);
+        }
         let mut class = vec![0usize; n];
         let mut classes = 1;
         loop {
             // A state's signature: its class and its edges in class terms.
-            let mut ids: HashMap<Signature, usize> = HashMap::new();
+            let mut ids: HashMap<Signature, usize> = HashMap::default();
             let mut next = vec![0usize; n];
             for state in 0..n {
-                let mut signature: Vec<(Label, u64, usize)> =
-                    by_source[state].iter().map(|e| (e.label.clone(), e.acceptance, class[e.to])).collect();
+                let mut signature: Vec<(u32, u64, usize)> = by_source_ids[state]
+                    .iter()
+                    .map(|&i| (label_of[i], self.edges[i].acceptance, class[self.edges[i].to]))
+                    .collect();
                 signature.sort();
                 signature.dedup();
                 let fresh = ids.len();

@@ -12,7 +12,7 @@ pub mod lower;
 pub mod parse;
 pub mod simplify;
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 pub use parse::{BinaryOp, Expr, ExprKind, LtlError, UnaryOp};
 
@@ -330,7 +330,7 @@ impl Ltl {
     /// and `xor` rewritten with `&`, `|`, `!`. Temporal operators stay
     /// (`! F a` is `G !a`, `! (a U b)` is `!a R !b`, ...).
     pub fn nnf(&mut self, f: Formula) -> Formula {
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.nnf_memo(f, false, &mut memo)
     }
 
@@ -474,7 +474,7 @@ impl Ltl {
     /// them.
     pub fn subformulas(&self, f: Formula) -> Vec<Formula> {
         let mut order = Vec::new();
-        let mut seen = std::collections::HashSet::new();
+        let mut seen = rustc_hash::FxHashSet::default();
         let mut stack = vec![(f, false)];
         while let Some((g, expanded)) = stack.pop() {
             if expanded {

@@ -12,7 +12,7 @@
 //!   F G u` (not `F (a | b) = F a | F b`, which would undo `G F` merging);
 //! - `f & g` is false and `f | g` true when `g` is the negation of `f`.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use super::{Formula, Ltl, Node};
 
@@ -30,7 +30,7 @@ impl Ltl {
         let mut classes = Classes::default();
         let mut current = f;
         for _ in 0..8 {
-            let mut memo = HashMap::new();
+            let mut memo = HashMap::default();
             let next = self.rewrite(current, &mut memo, &mut classes);
             if next == current {
                 break;
@@ -157,7 +157,7 @@ impl Ltl {
         if rewritten == f {
             return f;
         }
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.rewrite(rewritten, &mut memo, classes)
     }
 
