@@ -4,6 +4,7 @@
 //! R-posets (`poset`) and task DAG (`dag`); and the automaton printing
 //! `dexterc ltl` shares.
 
+use dexter_compiler::automata::degeneralize::Buchi;
 use dexter_compiler::automata::{Tgba, TranslationError};
 use dexter_compiler::dag::TaskDag;
 use dexter_compiler::ltl::lower::{MissionLtl, PropKind};
@@ -123,40 +124,96 @@ pub enum AutomatonForm {
 pub const MAX_STATES: usize = 100_000;
 
 /// Translates `f` and prints the TGBA, or with `ba` the state-based Büchi
-/// automaton, in the given form.
+/// automaton, in the given form. A conjunction too large for one
+/// automaton is printed as the automata of its conjuncts, translated
+/// apart: their product is the automaton of `f`, and every check the
+/// compiler makes on it (acceptance of a trace) is made part by part.
 pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Result<String, String> {
     let started = std::time::Instant::now();
-    let tgba = Tgba::from_ltl(ltl, f, MAX_STATES).map_err(translation_message)?;
-    let buchi = ba.then(|| tgba.degeneralize());
-    let automaton = buchi.as_ref().map_or(&tgba, |b| &b.tgba);
+    let parts: Vec<(Formula, Tgba)> = match Tgba::from_ltl(ltl, f, MAX_STATES) {
+        Ok(tgba) => vec![(f, tgba)],
+        Err(TranslationError::TooManyTerms(_) | TranslationError::TooManyStates(_))
+            if ltl.conjuncts(f).len() > 1 =>
+        {
+            let conjuncts = ltl.conjuncts(f);
+            let mut parts = Vec::new();
+            for part in conjuncts {
+                parts.push((part, Tgba::from_ltl(ltl, part, MAX_STATES).map_err(translation_message)?));
+            }
+            eprintln!(
+                "note: the formula is too large for one automaton; printing the automata of its {} conjuncts, \
+                 whose product is its automaton",
+                parts.len()
+            );
+            parts
+        }
+        Err(error) => return Err(translation_message(error)),
+    };
+    let printed: Vec<(Formula, Tgba, Option<Buchi>)> =
+        parts.into_iter().map(|(g, tgba)| (g, tgba.clone(), ba.then(|| tgba.degeneralize()))).collect();
     let elapsed = started.elapsed().as_secs_f64() * 1000.0;
-    let name = ltl.display(f);
-    Ok(match form {
-        AutomatonForm::Hoa => match &buchi {
-            Some(b) => b.to_hoa(&name),
-            None => tgba.to_hoa(&name),
-        },
-        AutomatonForm::Dot => {
-            let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
-            match &buchi {
-                Some(b) => b.to_dot(&names),
-                None => tgba.to_dot(&names),
+    let many = printed.len() > 1;
+    let mut out = String::new();
+    let mut stats = Vec::new();
+    for (index, (g, tgba, buchi)) in printed.iter().enumerate() {
+        let automaton = buchi.as_ref().map_or(tgba, |b| &b.tgba);
+        let name = if many {
+            format!("conjunct {} of {}: {}", index + 1, printed.len(), ltl.display(*g))
+        } else {
+            ltl.display(*g)
+        };
+        match form {
+            AutomatonForm::Hoa => out.push_str(&match buchi {
+                Some(b) => b.to_hoa(&name),
+                None => tgba.to_hoa(&name),
+            }),
+            AutomatonForm::Dot => {
+                let names: Vec<String> = automaton.states.iter().map(|s| ltl.display(*s)).collect();
+                out.push_str(&match buchi {
+                    Some(b) => b.to_dot(&names),
+                    None => tgba.to_dot(&names),
+                });
+            }
+            AutomatonForm::Stats { .. } => {
+                let sets = if ba { 1 } else { tgba.acceptance_sets };
+                stats.push((automaton.states.len(), automaton.edges.len(), sets));
             }
         }
-        AutomatonForm::Stats { json } => {
-            let (states, edges) = (automaton.states.len(), automaton.edges.len());
-            let sets = if ba { 1 } else { tgba.acceptance_sets };
-            if json {
-                let kind = if ba { "buchi" } else { "tgba" };
-                format!(
-                    "{{\"kind\": \"{kind}\", \"states\": {states}, \"edges\": {edges}, \"acceptance_sets\": {sets}, \"milliseconds\": {elapsed:.3}}}\n"
-                )
+    }
+    if let AutomatonForm::Stats { json } = form {
+        let kind = if ba { "buchi" } else { "tgba" };
+        let (states, edges, sets) = stats[0];
+        if json && !many {
+            out = format!(
+                "{{\"kind\": \"{kind}\", \"states\": {states}, \"edges\": {edges}, \"acceptance_sets\": {sets}, \"milliseconds\": {elapsed:.3}}}\n"
+            );
+        } else if json {
+            let parts: Vec<String> = stats
+                .iter()
+                .map(|(s, e, a)| format!("{{\"states\": {s}, \"edges\": {e}, \"acceptance_sets\": {a}}}"))
+                .collect();
+            out = format!(
+                "{{\"kind\": \"{kind}\", \"product_of\": [{}], \"milliseconds\": {elapsed:.3}}}\n",
+                parts.join(", ")
+            );
+        } else {
+            let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };
+            if many {
+                out.push_str(&format!("product of {} {kind} automata, {elapsed:.3} ms:\n", stats.len()));
+                for (index, (s, e, a)) in stats.iter().enumerate() {
+                    out.push_str(&format!(
+                        "  conjunct {}: {s} states, {e} edges, {a} acceptance sets\n",
+                        index + 1
+                    ));
+                }
             } else {
-                let kind = if ba { "state-based Büchi" } else { "transition-based generalised Büchi" };
-                format!("{kind}: {states} states, {edges} edges, {sets} acceptance sets, {elapsed:.3} ms\n")
+                out.push_str(&format!(
+                    "{kind}: {states} states, {edges} edges, {sets} acceptance sets, {elapsed:.3} ms\n"
+                ));
             }
         }
-    })
+    }
+    Ok(out)
 }
 
 fn translation_message(error: TranslationError) -> String {

@@ -117,8 +117,15 @@ fn ltl_translation_refuses_bad_and_huge_formulas() {
         assert_eq!(output.status.code(), Some(1), "{bad}");
         assert!(String::from_utf8_lossy(&output.stderr).contains("E0603"), "{bad}");
     }
+    // A conjunction too large for one automaton is printed part by part.
     let huge: Vec<String> = (0..70).map(|i| format!("F p{i}")).collect();
     let output = dexterc(&["ltl", &huge.join(" & "), "--emit", "stats"]);
+    assert_eq!(output.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("70 conjuncts"));
+    assert!(String::from_utf8_lossy(&output.stdout).starts_with("product of 70 "));
+    // Anything else too large is refused.
+    let wide: Vec<String> = (0..24).map(|i| format!("F p{i}")).collect();
+    let output = dexterc(&["ltl", &format!("({}) | q", wide.join(" & ")), "--emit", "stats"]);
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("too large"));
 }
@@ -155,8 +162,15 @@ fn mission_automata() {
     assert!(stats["states"].as_u64().unwrap() > 1);
     let dot = dexterc(&["compile", "missions/examples/temporal.dx", "--emit", "nba", "--format", "dot"]);
     assert!(String::from_utf8(dot.stdout).unwrap().contains("doublecircle"));
-    // The scenarios' formulas are beyond the present translator: a clear refusal.
+    // The scenarios' formulas are printed as the automata of their
+    // conjuncts, one HOA document each.
     let big = dexterc(&["compile", "missions/industrial_emergency.dx", "--emit", "tgba"]);
-    assert_eq!(big.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&big.stderr).contains("too large"));
+    assert_eq!(big.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&big.stderr).contains("16 conjuncts"));
+    let text = String::from_utf8(big.stdout).unwrap();
+    assert_eq!(text.matches("HOA: v1").count(), 16);
+    assert_eq!(text.matches("--END--").count(), 16);
+    let stats = dexterc(&["compile", "missions/arctic_protection.dx", "--emit", "nba", "--format", "json"]);
+    let stats: serde_json::Value = serde_json::from_slice(&stats.stdout).expect("JSON");
+    assert_eq!(stats["product_of"].as_array().unwrap().len(), 15);
 }

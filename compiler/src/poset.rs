@@ -101,7 +101,8 @@ pub const MAX_SUBTASKS: usize = 64;
 /// The ranked R-posets of `f`.
 pub fn rposets(ltl: &mut Ltl, f: Formula, limits: &Limits) -> Result<PosetSet, PosetError> {
     let mut recurring = Vec::new();
-    let conjuncts: Vec<Formula> = conjuncts(ltl, f)
+    let conjuncts: Vec<Formula> = ltl
+        .conjuncts(f)
         .into_iter()
         .map(|c| match recurrence(ltl, c) {
             Some(x) => {
@@ -140,14 +141,6 @@ pub fn rposets(ltl: &mut Ltl, f: Formula, limits: &Limits) -> Result<PosetSet, P
 fn finite_words(ltl: &mut Ltl, f: Formula, limits: &Limits) -> Result<FiniteWords, PosetError> {
     let tgba = Tgba::from_ltl(ltl, f, limits.states).map_err(PosetError::Translation)?;
     Ok(FiniteWords::new(tgba))
-}
-
-/// The operands of a top-level `&`, or the formula itself.
-pub fn conjuncts(ltl: &Ltl, f: Formula) -> Vec<Formula> {
-    match ltl.node(f) {
-        Node::And(operands) => operands.clone(),
-        _ => vec![f],
-    }
 }
 
 /// `x` when `f` is `G F x`.

@@ -13,7 +13,7 @@ use crate::automata::{Tgba, TranslationError};
 use crate::ltl::eval::Lasso;
 use crate::ltl::lower::MissionLtl;
 use crate::ltl::{Formula, Ltl};
-use crate::poset::{RPoset, conjuncts};
+use crate::poset::RPoset;
 use crate::source::Span;
 
 /// A trace: `steps` then `cycle` forever; an empty cycle means nothing
@@ -57,7 +57,7 @@ impl TraceChecker {
     /// Translates each conjunct of the mission; `max_states` bounds each.
     pub fn new(mut ltl: Ltl, mission: &MissionLtl, max_states: usize) -> Result<Self, TranslationError> {
         let mut parts = Vec::new();
-        for (index, goal) in conjuncts(&ltl, mission.nominal).into_iter().enumerate() {
+        for (index, goal) in ltl.conjuncts(mission.nominal).into_iter().enumerate() {
             parts.push((Part::Goal(index), goal));
         }
         for (index, rule) in mission.rules.iter().enumerate() {

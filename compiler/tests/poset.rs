@@ -13,7 +13,7 @@
 
 use dexter_compiler::ltl::eval::Lasso;
 use dexter_compiler::ltl::{Formula, Ltl, Node};
-use dexter_compiler::poset::{Limits, PosetSet, RPoset, conjuncts, rposets};
+use dexter_compiler::poset::{Limits, PosetSet, RPoset, rposets};
 use proptest::prelude::*;
 
 const PROPS: [&str; 3] = ["a", "b", "c"];
@@ -40,7 +40,8 @@ fn formula() -> impl Strategy<Value = String> {
 
 /// The formula the R-posets are of: `G F x` conjuncts read as `F x`.
 fn finite_reading(ltl: &mut Ltl, f: Formula) -> Formula {
-    let parts: Vec<Formula> = conjuncts(ltl, f)
+    let parts: Vec<Formula> = ltl
+        .conjuncts(f)
         .into_iter()
         .map(|c| match ltl.node(c).clone() {
             Node::Globally(g) => match ltl.node(g).clone() {

@@ -105,6 +105,14 @@ impl Ltl {
         if value { self.tt() } else { self.ff() }
     }
 
+    /// The operands of a top-level `&`, or the formula itself.
+    pub fn conjuncts(&self, f: Formula) -> Vec<Formula> {
+        match self.node(f) {
+            Node::And(operands) => operands.clone(),
+            _ => vec![f],
+        }
+    }
+
     /// The index of a proposition the store has seen, without adding it.
     pub fn prop_index(&self, name: &str) -> Option<u32> {
         self.prop_ids.get(name).copied()
