@@ -2,6 +2,7 @@
 //! `.dx` files; `explain` describes a diagnostic code.
 
 mod compile;
+mod plugin;
 mod report;
 
 use std::io::{IsTerminal, Write};
@@ -52,11 +53,27 @@ enum Command {
         #[arg(long)]
         ba: bool,
     },
+    /// Inspect WebAssembly plugins (LLM providers, world simulators).
+    Plugin {
+        #[command(subcommand)]
+        command: PluginCommand,
+    },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
         /// The code; `all` lists every code.
         code: String,
     },
+}
+
+#[derive(Subcommand)]
+enum PluginCommand {
+    /// The world and version a plugin implements, its imports and permissions, and a probe call.
+    Check {
+        /// The component (`.wasm`); its manifest is `FILE.wasm.json` when present.
+        file: PathBuf,
+    },
+    /// The plugins in some folders (default: $DEXTER_PLUGIN_PATH, else ~/.local/share/dexter/plugins).
+    List { folders: Vec<PathBuf> },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -113,6 +130,8 @@ fn main() -> ExitCode {
         Command::Check { files, format } => check(&files, format),
         Command::Compile { file, emit, format } => compile(&file, emit, format),
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
+        Command::Plugin { command: PluginCommand::Check { file } } => plugin::check(&file),
+        Command::Plugin { command: PluginCommand::List { folders } } => plugin::list(&folders),
         Command::Explain { code } => explain(&code),
     }
 }

@@ -1,0 +1,158 @@
+//! The sandbox against guests written to misbehave: a loop that never
+//! ends is stopped at its deadline, a memory hog at its cap, a spinner at
+//! its fuel; each leaves the plugin ready for the next call. And loading:
+//! files that are not components, the wrong world, a newer version, the
+//! artifact cache.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use dexter_host::{ErrorKind, Host, Limits, Plugin, Sandbox, World};
+use wasmtime::component::Val;
+
+/// `spin(n)` counts to `n`, `forever()` never returns, `grow(pages)` grows
+/// its memory.
+const PROBE: &str = include_str!("guests/probe.wat");
+
+const INTERFACE: &str = "dexter:probe/probe@0.1.0";
+
+fn sandbox(host: &Host, limits: Limits) -> Sandbox {
+    let plugin = Plugin::from_bytes(host, "probe", PROBE.as_bytes()).expect("the probe loads");
+    Sandbox::new(host, &plugin, limits, BTreeMap::new()).expect("the probe instantiates")
+}
+
+fn spin(sandbox: &mut Sandbox, n: u64) -> Result<Vec<Val>, dexter_host::PluginError> {
+    sandbox.call(INTERFACE, "spin", &[Val::U64(n)])
+}
+
+#[test]
+fn a_call_answers() {
+    let host = Host::new(None).unwrap();
+    let mut probe = sandbox(&host, Limits::default());
+    assert_eq!(spin(&mut probe, 1000).unwrap(), vec![Val::U64(1000)]);
+}
+
+#[test]
+fn an_endless_loop_is_stopped_at_its_deadline_and_the_plugin_recovers() {
+    let host = Host::new(None).unwrap();
+    let limits = Limits { deadline: Duration::from_millis(100), ..Limits::default() };
+    let mut probe = sandbox(&host, limits);
+    let started = Instant::now();
+    let error = probe.call(INTERFACE, "forever", &[]).unwrap_err();
+    let took = started.elapsed();
+    assert_eq!(error.kind, ErrorKind::Deadline { milliseconds: 100 });
+    assert!(took >= Duration::from_millis(100) && took < Duration::from_secs(2), "{took:?}");
+    assert!(error.to_string().contains("`probe`"), "{error}");
+    // The next call gets a fresh instance.
+    assert_eq!(spin(&mut probe, 5).unwrap(), vec![Val::U64(5)]);
+    assert_eq!(probe.instantiations, 2);
+}
+
+#[test]
+fn a_memory_hog_is_refused_at_its_cap() {
+    let host = Host::new(None).unwrap();
+    let limits = Limits { memory_bytes: 16 << 20, ..Limits::default() };
+    let mut probe = sandbox(&host, limits);
+    // 64 KiB pages: 10 more fit, 1000 more do not.
+    assert_eq!(probe.call(INTERFACE, "grow", &[Val::U32(10)]).unwrap(), vec![Val::S32(1)]);
+    let error = probe.call(INTERFACE, "grow", &[Val::U32(1000)]).unwrap_err();
+    assert_eq!(error.kind, ErrorKind::MemoryCap { bytes: 16 << 20 });
+    assert_eq!(spin(&mut probe, 3).unwrap(), vec![Val::U64(3)]);
+}
+
+#[test]
+fn fuel_bounds_the_work_of_a_call() {
+    let host = Host::new(None).unwrap();
+    let limits = Limits { fuel: Some(100_000), ..Limits::default() };
+    let mut probe = sandbox(&host, limits);
+    assert_eq!(spin(&mut probe, 100).unwrap(), vec![Val::U64(100)]);
+    assert_eq!(spin(&mut probe, 1 << 40).unwrap_err().kind, ErrorKind::OutOfFuel);
+    // Each call gets its fuel afresh.
+    assert_eq!(spin(&mut probe, 100).unwrap(), vec![Val::U64(100)]);
+}
+
+#[test]
+fn files_that_are_not_components_are_named_as_such() {
+    let host = Host::new(None).unwrap();
+    let load = |bytes: &[u8]| Plugin::from_bytes(&host, "bad", bytes).err().map(|e| e.kind);
+    assert_eq!(load(b"hello"), Some(ErrorKind::NotWasm));
+    assert_eq!(load(b""), Some(ErrorKind::NotWasm));
+    assert_eq!(load(b"\0asm\x01\0\0\0"), Some(ErrorKind::CoreModule));
+    assert!(matches!(load(b"\0asm\x0d\0\x01\0garbage"), Some(ErrorKind::Invalid(_))));
+    assert!(matches!(load(b"(component (export"), Some(ErrorKind::Invalid(_))));
+}
+
+#[test]
+fn the_wrong_world_and_other_versions_are_refused_with_both_names() {
+    let host = Host::new(None).unwrap();
+    let probe = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    let error = probe.expect(World::LlmProvider).unwrap_err();
+    assert!(
+        matches!(&error.kind, ErrorKind::UnknownWorld { exports } if exports == &[INTERFACE.to_string()])
+    );
+    let newer = PROBE.replace(INTERFACE, "dexter:llm/provider@0.2.0");
+    let error = Plugin::from_bytes(&host, "newer", newer.as_bytes()).err().unwrap();
+    assert_eq!(
+        error.to_string(),
+        "plugin `newer` implements dexter:llm/provider version 0.2.0, but this host supports version 0.1.0"
+    );
+    let simulator = PROBE.replace(INTERFACE, "dexter:simulator/simulator@0.1.0");
+    let plugin = Plugin::from_bytes(&host, "sim", simulator.as_bytes()).unwrap();
+    assert_eq!(
+        plugin.expect(World::LlmProvider).unwrap_err().kind,
+        ErrorKind::WrongWorld { expected: "llm-provider".into(), found: "world-simulator".into() }
+    );
+}
+
+#[test]
+fn compiled_plugins_are_cached_and_a_corrupt_artifact_is_rebuilt() {
+    let dir = std::env::temp_dir().join(format!("dexter-host-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let host = Host::new(Some(dir.clone())).unwrap();
+    let first = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    assert!(!first.cached);
+    let second = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    assert!(second.cached);
+    let artifacts: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(artifacts.len(), 1, "{artifacts:?}");
+    std::fs::write(&artifacts[0], b"not an artifact").unwrap();
+    let third = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    assert!(!third.cached);
+    let mut probe = Sandbox::new(&host, &third, Limits::default(), BTreeMap::new()).unwrap();
+    assert_eq!(spin(&mut probe, 2).unwrap(), vec![Val::U64(2)]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const ECHO: &str = include_str!("guests/echo_provider.wat");
+
+#[test]
+fn an_llm_provider_answers_through_the_typed_bindings() {
+    use dexter_host::llm::{LlmProvider, Message, Options, PluginProvider, Request, Role};
+    let host = Host::new(None).unwrap();
+    let plugin = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("the echo provider loads");
+    assert_eq!(plugin.expect(World::LlmProvider).unwrap().version.to_string(), "0.1.0");
+    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+    let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
+    let info = provider.info().unwrap();
+    assert_eq!(
+        (info.name.as_str(), info.version.as_str(), info.models),
+        ("echo", "0.1.0", vec!["tiny".to_string()])
+    );
+    let request = Request {
+        messages: vec![
+            Message { role: Role::System, content: "You plan for robots.".into() },
+            Message { role: Role::User, content: "ping ünïcode".into() },
+        ],
+        options: Options {
+            model: String::new(),
+            temperature: Some(0.2),
+            max_tokens: None,
+            json_mode: true,
+            json_schema: Some("{}".into()),
+            timeout_ms: 1000,
+        },
+    };
+    let completion = provider.complete(&request).unwrap().unwrap();
+    assert_eq!((completion.content.as_str(), completion.model.as_str()), ("pong", "tiny"));
+    assert_eq!((completion.usage.prompt_tokens, completion.usage.completion_tokens), (3, 1));
+}

@@ -1,0 +1,64 @@
+//! End-to-end tests of `dexterc plugin check` and `dexterc plugin list` on
+//! the host's test guests.
+
+use std::path::Path;
+use std::process::Command;
+
+fn dexterc(args: &[&str], cache: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("DEXTER_CACHE_DIR", cache)
+        .output()
+        .expect("run dexterc")
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("dexterc-plugin-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn check_names_the_world_and_probes_a_provider() {
+    let cache = scratch("check");
+    let echo = "runtime/host/tests/guests/echo_provider.wat";
+    let out = dexterc(&["plugin", "check", echo], &cache);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("world    llm-provider 0.1.0"), "{text}");
+    assert!(text.contains("probe    info() = echo 0.1.0 (models: tiny)"), "{text}");
+    assert!(text.contains("compiled now"), "{text}");
+    // The second time the artifact cache answers.
+    let again = dexterc(&["plugin", "check", echo], &cache);
+    assert!(String::from_utf8_lossy(&again.stdout).contains("compiled from the artifact cache"));
+    let _ = std::fs::remove_dir_all(&cache);
+}
+
+#[test]
+fn check_refuses_what_is_not_a_plugin() {
+    let dir = scratch("refuse");
+    let module = dir.join("core.wasm");
+    std::fs::write(&module, b"\0asm\x01\0\0\0").unwrap();
+    let text = dir.join("notes.wasm");
+    std::fs::write(&text, b"hello").unwrap();
+    let probe = "runtime/host/tests/guests/probe.wat";
+    for (file, expected) in [
+        (module.to_str().unwrap(), "is a core WebAssembly module, not a component"),
+        (text.to_str().unwrap(), "is not a WebAssembly file"),
+        (probe, "implements no world this host knows (it exports dexter:probe/probe@0.1.0)"),
+        ("missing.wasm", "cannot be read"),
+    ] {
+        let out = dexterc(&["plugin", "check", file], &dir);
+        assert_eq!(out.status.code(), Some(1), "{file}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(expected), "{file}: {stderr}");
+    }
+    let listed = dexterc(&["plugin", "list", dir.to_str().unwrap()], &dir);
+    assert_eq!(listed.status.code(), Some(0));
+    let listing = String::from_utf8_lossy(&listed.stdout);
+    assert_eq!(listing.lines().count(), 2, "{listing}");
+    assert!(listing.contains("error: is a core WebAssembly module"), "{listing}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
