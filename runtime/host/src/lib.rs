@@ -18,6 +18,7 @@ pub mod llm;
 pub mod manifest;
 pub mod plugin;
 pub mod sandbox;
+pub mod slot;
 pub mod version;
 
 use std::path::PathBuf;
@@ -30,6 +31,7 @@ pub use error::{ErrorKind, PluginError};
 pub use manifest::{Manifest, Permissions};
 pub use plugin::Plugin;
 pub use sandbox::{Limits, Sandbox};
+pub use slot::Slot;
 pub use version::{Version, World, WorldVersion};
 
 /// How often the epoch advances: the resolution of call deadlines.

@@ -156,3 +156,52 @@ fn an_llm_provider_answers_through_the_typed_bindings() {
     assert_eq!((completion.content.as_str(), completion.model.as_str()), ("pong", "tiny"));
     assert_eq!((completion.usage.prompt_tokens, completion.usage.completion_tokens), (3, 1));
 }
+
+/// The echo provider, as an `llm-provider` ready to serve.
+fn provider(
+    host: &Host,
+    wat: &str,
+    limits: Limits,
+) -> Result<dexter_host::llm::PluginProvider, dexter_host::PluginError> {
+    let plugin = Plugin::from_bytes(host, "echo", wat.as_bytes())?;
+    let sandbox = Sandbox::new(host, &plugin, limits, BTreeMap::new())?;
+    dexter_host::llm::PluginProvider::new(&plugin, sandbox)
+}
+
+#[test]
+fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
+    use dexter_host::Slot;
+    use dexter_host::llm::LlmProvider;
+    let host = Host::new(None).unwrap();
+    let slot = std::sync::Arc::new(Slot::new(provider(&host, ECHO, Limits::default()).unwrap()));
+    let caller = {
+        let slot = slot.clone();
+        std::thread::spawn(move || {
+            let mut names = Vec::new();
+            for _ in 0..300 {
+                names.push(slot.call(|p| p.info()).expect("every call is answered").name);
+            }
+            names
+        })
+    };
+    // The new build names itself `ech2`; the probe asks it who it is.
+    let renamed = ECHO.replace("(data (i32.const 16) \"echo\")", "(data (i32.const 16) \"ech2\")");
+    let candidate = provider(&host, &renamed, Limits::default()).unwrap();
+    let generation = slot.swap(candidate, |new, _old| new.info().map(|_| ())).unwrap();
+    assert_eq!(generation, 1);
+    let names = caller.join().unwrap();
+    assert_eq!(names.len(), 300);
+    assert!(names.iter().all(|n| n == "echo" || n == "ech2"));
+    assert_eq!(slot.call(|p| p.info()).unwrap().name, "ech2");
+    // A build whose probe never answers is refused; the running one stays.
+    let stuck = ECHO.replace(
+        "(func (export \"info\") (result i32) (i32.const 256))",
+        "(func (export \"info\") (result i32) (loop $l (br $l)) (i32.const 256))",
+    );
+    let limits = Limits { deadline: Duration::from_millis(50), ..Limits::default() };
+    let candidate = provider(&host, &stuck, limits).unwrap();
+    let error = slot.swap(candidate, |new, _old| new.info().map(|_| ())).unwrap_err();
+    assert_eq!(error.kind, ErrorKind::Deadline { milliseconds: 50 });
+    assert_eq!(slot.generation(), 1);
+    assert_eq!(slot.call(|p| p.info()).unwrap().name, "ech2");
+}

@@ -1,0 +1,109 @@
+//! `bench-host`: the plugin host's costs on the hand-written echo provider
+//! (`runtime/host/tests/guests/echo_provider.wat`): a small call through
+//! the sandbox against the same call on a native provider in the same run,
+//! a load from the artifact cache against a compilation, instantiation,
+//! and the caller's pause during a swap. Targets: call overhead 20 µs,
+//! cached load 2 ms, swap pause 1 ms.
+//!
+//! Usage: `cargo run --release -p dexter-bench --bin bench-host`
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use dexter_host::llm::{Completion, LlmError, LlmProvider, PluginProvider, ProviderInfo, Request};
+use dexter_host::{Host, Limits, Plugin, PluginError, Sandbox, Slot};
+
+const ECHO: &str = include_str!("../../runtime/host/tests/guests/echo_provider.wat");
+
+/// The same answers, in Rust: the baseline.
+struct Native;
+
+impl LlmProvider for Native {
+    fn info(&mut self) -> Result<ProviderInfo, PluginError> {
+        Ok(ProviderInfo { name: "echo".into(), version: "0.1.0".into(), models: vec!["tiny".into()] })
+    }
+    fn complete(&mut self, _: &Request) -> Result<Result<Completion, LlmError>, PluginError> {
+        unreachable!("not measured")
+    }
+}
+
+fn per_call(calls: usize, mut call: impl FnMut()) -> Duration {
+    let started = Instant::now();
+    for _ in 0..calls {
+        call();
+    }
+    started.elapsed() / calls as u32
+}
+
+fn median(mut samples: Vec<Duration>) -> Duration {
+    samples.sort();
+    samples[samples.len() / 2]
+}
+
+fn main() {
+    let cache = std::env::temp_dir().join(format!("dexter-bench-host-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cache);
+    let host = Host::new(Some(cache.clone())).expect("host");
+    let compile = Instant::now();
+    let plugin = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("echo loads");
+    let compiled = compile.elapsed();
+    let cached = median(
+        (0..20)
+            .map(|_| {
+                let t = Instant::now();
+                let p = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("echo loads");
+                assert!(p.cached);
+                t.elapsed()
+            })
+            .collect(),
+    );
+    let instantiate = median(
+        (0..20)
+            .map(|_| {
+                let t = Instant::now();
+                Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).expect("instantiates");
+                t.elapsed()
+            })
+            .collect(),
+    );
+    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+    let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
+    let calls = 20_000;
+    let mut native = Native;
+    let baseline = per_call(calls, || {
+        std::hint::black_box(native.info().unwrap());
+    });
+    let plugin_call = per_call(calls, || {
+        std::hint::black_box(provider.info().unwrap());
+    });
+    let slot = Slot::new(provider);
+    let pauses: Vec<Duration> = (0..20)
+        .map(|_| {
+            let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+            let candidate = PluginProvider::new(&plugin, sandbox).unwrap();
+            // The caller's pause: its first call on the new build.
+            slot.swap(candidate, |_, _| Ok(())).unwrap();
+            let t = Instant::now();
+            slot.call(|p| p.info().unwrap());
+            t.elapsed()
+        })
+        .collect();
+    let us = |d: Duration| d.as_secs_f64() * 1e6;
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    println!("plugin host, release, echo provider (a hand-written component)");
+    println!(
+        "  call info()       {:8.2} µs   native baseline {:.3} µs (overhead {:.2} µs; target 20 µs)",
+        us(plugin_call),
+        us(baseline),
+        us(plugin_call) - us(baseline)
+    );
+    println!(
+        "  load              {:8.3} ms from the artifact cache, {:.3} ms compiling ({:.1}x; target 2 ms)",
+        ms(cached),
+        ms(compiled),
+        ms(compiled) / ms(cached).max(1e-9)
+    );
+    println!("  instantiate       {:8.3} ms", ms(instantiate));
+    println!("  first call after a swap {:8.2} µs (the caller's pause; target 1 ms)", us(median(pauses)));
+    let _ = std::fs::remove_dir_all(&cache);
+}
