@@ -131,6 +131,21 @@ const SYMBOLS: &[&str] = &[
     "(", ")",
 ];
 
+/// The Unicode operators Spot reads and prints, with their ASCII forms.
+const UNICODE: &[(&str, &str)] = &[
+    ("¬", "!"),
+    ("∧", "&"),
+    ("∨", "|"),
+    ("→", "->"),
+    ("↔", "<->"),
+    ("⊕", "^"),
+    ("□", "[]"),
+    ("◇", "<>"),
+    ("○", "X"),
+    ("⊤", "true"),
+    ("⊥", "false"),
+];
+
 /// Tokens with their byte ranges. Words that glue `F`/`G`/`X` in front of a
 /// proposition are split here.
 fn lex(text: &str) -> Result<Vec<(usize, usize, Token)>, LtlError> {
@@ -190,6 +205,13 @@ fn lex(text: &str) -> Result<Vec<(usize, usize, Token)>, LtlError> {
                 tokens.push((i, i + len, Token::Word(word.to_string())));
             }
             i += len;
+        } else if let Some((unicode, token)) = UNICODE.iter().find(|(u, _)| text[i..].starts_with(*u)) {
+            let token = match *token {
+                "X" | "true" | "false" => Token::Word(token.to_string()),
+                symbol => Token::Symbol(symbol),
+            };
+            tokens.push((i, i + unicode.len(), token));
+            i += unicode.len();
         } else {
             let symbol = SYMBOLS.iter().find(|s| text[i..].starts_with(**s)).ok_or_else(|| {
                 let ch = text[i..].chars().next().unwrap_or('?');
@@ -398,6 +420,15 @@ mod tests {
         assert_eq!(tree("TRUE U False"), "Until(true, false)");
         assert_eq!(tree(r#""a\"b" & "c\\d""#), r#"And(a"b, c\d)"#);
         assert_eq!(tree("ext_sf & ext.lf"), "And(ext_sf, ext.lf)");
+    }
+
+    #[test]
+    fn spots_unicode_operators() {
+        assert_eq!(tree("□◇a ∧ ¬b"), "And(Globally(Finally(a)), Not(b))");
+        assert_eq!(tree("a → ○b ↔ c ∨ ⊤"), "Implies(a, Equiv(Next(b), Or(c, true)))");
+        assert_eq!(tree("a ⊕ ⊥"), "Xor(a, false)");
+        let e = parse("¬a").unwrap();
+        assert_eq!((e.start, e.end), (0, 3), "spans are byte ranges");
     }
 
     #[test]
