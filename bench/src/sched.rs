@@ -1,0 +1,144 @@
+//! `bench-sched`: the scheduler on every `mrta-sched/1` instance of
+//! `shared/bench/sched/instances`: makespan, proven bound, gap and time of a
+//! cold solve, the priority rules' makespan and the best known from
+//! `best_known.tsv`; then one new task is added (a copy of the last task with
+//! new ids) and the changed instance is solved cold and warm (from the first
+//! plan, stopping when it matches the cold makespan): their times and ratio.
+//!
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [FILTER]`
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use dexter_runtime::schedule::problem::{Instance, Problem};
+use dexter_runtime::schedule::{Options, solve};
+
+fn best_known(dir: &Path) -> BTreeMap<String, (f64, f64, String)> {
+    let mut out = BTreeMap::new();
+    let Ok(text) = std::fs::read_to_string(dir.join("best_known.tsv")) else { return out };
+    for line in text.lines().skip(1) {
+        let cols: Vec<&str> = line.split('\t').collect();
+        if cols.len() >= 5 {
+            let makespan = cols[1].parse().unwrap_or(f64::NAN);
+            let bound = cols[3].parse().unwrap_or(f64::NAN);
+            out.insert(cols[0].to_string(), (makespan, bound, cols[4].to_string()));
+        }
+    }
+    out
+}
+
+/// The instance with one more task: a copy of the last, with fresh ids.
+fn with_new_task(instance: &Instance) -> Instance {
+    let mut changed = instance.clone();
+    let mut task = changed.tasks.last().cloned().expect("an instance has tasks");
+    task.id = format!("{}_new", task.id);
+    for strategy in &mut task.strategies {
+        strategy.id = format!("{}_new", strategy.id);
+        for sub in &mut strategy.subtasks {
+            sub.id = format!("{}_new", sub.id);
+            sub.location = [sub.location[0] * 0.9 + 1.0, sub.location[1] * 0.9 + 1.0];
+        }
+    }
+    changed.tasks.push(task);
+    changed
+}
+
+fn main() {
+    let mut time_limit = 10.0;
+    let mut seed = 0;
+    let mut filter = String::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--time-limit" => time_limit = args.next().and_then(|s| s.parse().ok()).unwrap_or(time_limit),
+            "--seed" => seed = args.next().and_then(|s| s.parse().ok()).unwrap_or(seed),
+            _ => filter = arg,
+        }
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = root.join("../shared/bench/sched");
+    let known = best_known(&dir);
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir.join("instances")) {
+        Ok(entries) => entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "json"))
+            .filter(|p| p.to_string_lossy().contains(&filter))
+            .collect(),
+        Err(error) => {
+            eprintln!("error: cannot read {}: {error}", dir.display());
+            std::process::exit(2);
+        }
+    };
+    files.sort();
+    println!(
+        "{:<16} {:>9} {:>9} {:>6} {:>7} {:>8} {:>9} {:>9} {:>4} | {:>9} {:>7} {:>9} {:>7} {:>6}",
+        "instance",
+        "makespan",
+        "bound",
+        "gap%",
+        "time_s",
+        "status",
+        "greedy",
+        "best",
+        "opt",
+        "+1 cold",
+        "time_s",
+        "+1 warm",
+        "time_s",
+        "ratio"
+    );
+    let options = Options { time_limit: Duration::from_secs_f64(time_limit), seed, ..Options::default() };
+    for path in files {
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let text = std::fs::read_to_string(&path).expect("readable instance");
+        let problem = match Problem::from_json(&text) {
+            Ok(p) => p,
+            Err(error) => {
+                println!("{name:<16} error: {error}");
+                continue;
+            }
+        };
+        let verbose = std::env::var_os("BENCH_VERBOSE").is_some();
+        let cold = solve(&problem, &options, |p| {
+            if verbose {
+                eprintln!(
+                    "  {:>8.3}s {:<16} {:>10.3} {:>10.3} {:>9}",
+                    p.elapsed.as_secs_f64(),
+                    p.phase,
+                    p.makespan,
+                    p.bound,
+                    p.nodes
+                )
+            }
+        })
+        .expect("solvable");
+        let (best, _, proven) = known.get(&name).cloned().unwrap_or((f64::NAN, f64::NAN, "?".into()));
+        let changed = Problem::new(with_new_task(&problem.instance)).expect("still valid");
+        let changed_cold = solve(&changed, &options, |_| {}).expect("solvable");
+        let warm_options = Options {
+            warm_start: Some((problem.clone(), cold.plan.clone())),
+            target: Some(changed_cold.plan.makespan),
+            ..options.clone()
+        };
+        let warm = solve(&changed, &warm_options, |_| {}).expect("solvable");
+        let cold_time = changed_cold.elapsed.as_secs_f64();
+        println!(
+            "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6.3}",
+            name,
+            cold.plan.makespan,
+            cold.bound,
+            cold.gap() * 100.0,
+            cold.elapsed.as_secs_f64(),
+            format!("{:?}", cold.status),
+            cold.greedy_makespan,
+            best,
+            proven,
+            changed_cold.plan.makespan,
+            cold_time,
+            warm.plan.makespan,
+            warm.elapsed.as_secs_f64(),
+            warm.elapsed.as_secs_f64() / cold_time.max(1e-9),
+        );
+    }
+}

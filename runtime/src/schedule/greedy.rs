@@ -1,0 +1,185 @@
+//! List scheduling: a [`Genome`] (strategy per task, a priority per subtask,
+//! optionally a preferred robot per subtask) decoded into a plan by placing,
+//! again and again, the ready subtask of best priority on the robot that can
+//! start it first. Priority rules for the first genomes, and the seeded
+//! random numbers every heuristic uses.
+
+use super::partial::{NONE, Partial};
+use super::problem::Problem;
+use super::solution::Plan;
+
+/// SplitMix64: small, fast, and the same sequence for the same seed everywhere.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `0..n` (`n > 0`).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// What the list scheduler decodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Genome {
+    /// Global strategy index per task.
+    pub choice: Vec<usize>,
+    /// Lower is placed first among ready subtasks.
+    pub priority: Vec<f64>,
+    /// Preferred robot per subtask (`NONE`: the one that can start it first).
+    pub robot: Vec<usize>,
+}
+
+/// Decodes a genome. Tasks keep their fixed strategy when they have one.
+pub fn decode(problem: &Problem, genome: &Genome) -> Partial {
+    let mut partial = Partial::new(problem);
+    loop {
+        let mut best: Option<(f64, usize, f64)> = None;
+        partial.for_each_candidate(problem, Some(&genome.choice), |j, release| {
+            let key = genome.priority[j];
+            if best.is_none_or(|(k, b, _)| key < k || (key == k && j < b)) {
+                best = Some((key, j, release));
+            }
+        });
+        let Some((_, j, release)) = best else { break };
+        let robots = partial.robots_for(problem, j);
+        let preferred = genome.robot[j];
+        let mut chosen = (f64::INFINITY, NONE, 0);
+        for &r in robots {
+            let (start, position) = partial.earliest_insertion(problem, j, r, release);
+            if r == preferred {
+                chosen = (start, r, position);
+                break;
+            }
+            if start < chosen.0 - 1e-12 {
+                chosen = (start, r, position);
+            }
+        }
+        partial.insert(problem, j, chosen.1, chosen.2, chosen.0);
+    }
+    partial
+}
+
+/// Static facts the priority rules use: the longest chain of durations from
+/// each subtask to the end of its task and of every task after it.
+pub fn tails(problem: &Problem) -> Vec<f64> {
+    // Task tails: the shortest strategy's critical path plus the longest tail after.
+    let nt = problem.tasks.len();
+    let mut task_tail = vec![0.0f64; nt];
+    let critical = |s: usize| -> Vec<f64> {
+        let strategy = &problem.strategies[s];
+        let mut tail = vec![0.0; problem.subtasks.len()];
+        for &j in strategy.topological.iter().rev() {
+            let sub = &problem.subtasks[j];
+            let after = sub.successors.iter().map(|&k| tail[k]).fold(0.0, f64::max);
+            tail[j] = sub.duration + after;
+        }
+        tail
+    };
+    let mut sub_tail = vec![0.0; problem.subtasks.len()];
+    for &t in problem.task_order.iter().rev() {
+        let after = problem.tasks[t].successors.iter().map(|&u| task_tail[u]).fold(0.0, f64::max);
+        let mut shortest = f64::INFINITY;
+        for s in problem.tasks[t].strategies.clone() {
+            let tail = critical(s);
+            let length = problem.strategies[s].roots.iter().map(|&j| tail[j]).fold(0.0, f64::max);
+            shortest = shortest.min(length);
+            for j in problem.strategies[s].subtasks.clone() {
+                sub_tail[j] = tail[j] + after;
+            }
+        }
+        task_tail[t] = shortest + after;
+    }
+    sub_tail
+}
+
+/// The strategy of each task with the least total work, fixed ones kept.
+pub fn least_work_choice(problem: &Problem) -> Vec<usize> {
+    let mut choice: Vec<usize> = problem
+        .tasks
+        .iter()
+        .map(|task| {
+            task.strategies
+                .clone()
+                .min_by(|&a, &b| work(problem, a).total_cmp(&work(problem, b)).then(a.cmp(&b)))
+                .unwrap_or(task.strategies.start)
+        })
+        .collect();
+    for fixed in &problem.fixed {
+        let sub = &problem.subtasks[fixed.subtask];
+        choice[sub.task] = sub.strategy;
+    }
+    choice
+}
+
+fn work(problem: &Problem, s: usize) -> f64 {
+    problem.strategies[s].subtasks.clone().map(|j| problem.subtasks[j].duration).sum()
+}
+
+/// The genomes of the priority rules: longest tail first, task order first,
+/// shortest first; each with the least-work strategies.
+pub fn rule_genomes(problem: &Problem) -> Vec<Genome> {
+    let n = problem.subtasks.len();
+    let choice = least_work_choice(problem);
+    let tail = tails(problem);
+    let position: Vec<usize> = {
+        let mut p = vec![0; problem.tasks.len()];
+        for (i, &t) in problem.task_order.iter().enumerate() {
+            p[t] = i;
+        }
+        p
+    };
+    let robot = vec![NONE; n];
+    let longest_tail: Vec<f64> = tail.iter().map(|t| -t).collect();
+    let task_first: Vec<f64> =
+        (0..n).map(|j| position[problem.subtasks[j].task] as f64 * 1e6 - tail[j]).collect();
+    let shortest: Vec<f64> = (0..n).map(|j| problem.subtasks[j].duration).collect();
+    [longest_tail, task_first, shortest]
+        .into_iter()
+        .map(|priority| Genome { choice: choice.clone(), priority, robot: robot.clone() })
+        .collect()
+}
+
+/// A random genome: random strategies (fixed ones kept) and priorities drawn
+/// around the longest-tail rule.
+pub fn random_genome(problem: &Problem, rng: &mut Rng, tail: &[f64]) -> Genome {
+    let mut choice: Vec<usize> =
+        problem.tasks.iter().map(|task| task.strategies.start + rng.below(task.strategies.len())).collect();
+    for fixed in &problem.fixed {
+        let sub = &problem.subtasks[fixed.subtask];
+        choice[sub.task] = sub.strategy;
+    }
+    let scale = tail.iter().fold(1.0f64, |a, &b| a.max(b));
+    let priority = tail.iter().map(|&t| -t + rng.unit() * scale * 0.5).collect();
+    Genome { choice, priority, robot: vec![NONE; problem.subtasks.len()] }
+}
+
+/// The best plan of the priority rules (the baseline the benchmark reports).
+pub fn greedy(problem: &Problem) -> Plan {
+    let mut best: Option<Partial> = None;
+    for genome in rule_genomes(problem) {
+        let partial = decode(problem, &genome);
+        if best.as_ref().is_none_or(|b| partial.makespan < b.makespan) {
+            best = Some(partial);
+        }
+    }
+    let best = best.unwrap_or_else(|| Partial::new(problem));
+    Plan::from_partial(problem, &best)
+}

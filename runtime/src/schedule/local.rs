@@ -1,0 +1,223 @@
+//! Local and large-neighbourhood search over genomes: move a subtask ahead
+//! of another in the priority order, swap two, switch a task's strategy,
+//! pin a subtask to a robot, or destroy a few tasks' order and strategies and
+//! let the list scheduler repair them. Late acceptance: a move is kept when
+//! it is no worse than the current makespan or than the current makespan of
+//! a fixed number of moves ago; after a long stall the search restarts from
+//! the best genome.
+
+use std::collections::BTreeMap;
+
+use super::greedy::{Genome, Rng, decode};
+use super::partial::{NONE, Partial};
+use super::problem::Problem;
+use super::solution::Plan;
+
+/// One search, stepped by the caller (so it can share a time budget).
+pub struct Improver<'a> {
+    problem: &'a Problem,
+    rng: Rng,
+    current: Genome,
+    current_makespan: f64,
+    pub best: Genome,
+    pub best_partial: Partial,
+    stall: usize,
+    /// Late acceptance: the current makespan of some moves ago, in a ring.
+    history: Vec<f64>,
+    moves: usize,
+    /// Tasks whose strategy is fixed by already placed subtasks.
+    locked: Vec<bool>,
+    multi: Vec<usize>,
+}
+
+impl<'a> Improver<'a> {
+    pub fn new(problem: &'a Problem, start: Genome, seed: u64) -> Improver<'a> {
+        let partial = decode(problem, &start);
+        let current_makespan = makespan(&partial);
+        let mut locked = vec![false; problem.tasks.len()];
+        for fixed in &problem.fixed {
+            locked[problem.subtasks[fixed.subtask].task] = true;
+        }
+        let multi = (0..problem.tasks.len())
+            .filter(|&t| !locked[t] && problem.tasks[t].strategies.len() > 1)
+            .collect();
+        Improver {
+            problem,
+            rng: Rng::new(seed),
+            current_makespan,
+            current: start.clone(),
+            best: start,
+            best_partial: partial,
+            stall: 0,
+            history: vec![current_makespan; 400],
+            moves: 0,
+            locked,
+            multi,
+        }
+    }
+
+    pub fn best_makespan(&self) -> f64 {
+        makespan(&self.best_partial)
+    }
+
+    pub fn best_plan(&self) -> Plan {
+        Plan::from_partial(self.problem, &self.best_partial)
+    }
+
+    /// Offers a genome found elsewhere; kept if it beats the best.
+    pub fn offer(&mut self, genome: Genome) {
+        let partial = decode(self.problem, &genome);
+        if makespan(&partial) < self.best_makespan() - 1e-9 {
+            self.current_makespan = makespan(&partial);
+            self.current = genome.clone();
+            self.best = genome;
+            self.best_partial = partial;
+        }
+    }
+
+    /// One move; true when it improved the best makespan.
+    pub fn step(&mut self) -> bool {
+        let mut genome = self.current.clone();
+        self.mutate(&mut genome);
+        let partial = decode(self.problem, &genome);
+        let m = makespan(&partial);
+        let mut improved = false;
+        let slot = self.moves % self.history.len();
+        self.moves += 1;
+        if m <= self.current_makespan + 1e-9 || m <= self.history[slot] + 1e-9 {
+            self.current = genome;
+            self.current_makespan = m;
+            if m < self.best_makespan() - 1e-9 {
+                self.best = self.current.clone();
+                self.best_partial = partial;
+                self.stall = 0;
+                improved = true;
+            }
+        }
+        self.history[slot] = self.current_makespan;
+        self.stall += 1;
+        if self.stall > 20_000 {
+            self.stall = 0;
+            self.current = self.best.clone();
+            let tasks = 2 + self.rng.below(3);
+            let mut genome = self.current.clone();
+            self.destroy(&mut genome, tasks);
+            self.current_makespan = makespan(&decode(self.problem, &genome));
+            self.current = genome;
+            let best = self.best_makespan();
+            self.history.iter_mut().for_each(|h| *h = best);
+        }
+        improved
+    }
+
+    fn chosen_subtask(&mut self, genome: &Genome) -> usize {
+        let t = self.rng.below(self.problem.tasks.len());
+        let range = self.problem.strategies[genome.choice[t]].subtasks.clone();
+        range.start + self.rng.below(range.len())
+    }
+
+    fn mutate(&mut self, genome: &mut Genome) {
+        let problem = self.problem;
+        match self.rng.below(10) {
+            0..=2 => {
+                // Move j just ahead of k.
+                let (j, k) = (self.chosen_subtask(genome), self.chosen_subtask(genome));
+                genome.priority[j] = genome.priority[k] - 1e-7 * (1.0 + genome.priority[k].abs());
+            }
+            3 | 4 => {
+                let (j, k) = (self.chosen_subtask(genome), self.chosen_subtask(genome));
+                genome.priority.swap(j, k);
+            }
+            5 if !self.multi.is_empty() => {
+                let t = self.multi[self.rng.below(self.multi.len())];
+                let range = problem.tasks[t].strategies.clone();
+                genome.choice[t] = range.start + self.rng.below(range.len());
+            }
+            6 | 7 => {
+                let j = self.chosen_subtask(genome);
+                let capable = &problem.subtasks[j].capable;
+                let pick = self.rng.below(capable.len() + 1);
+                let r = if pick == capable.len() { NONE } else { capable[pick] };
+                for &k in &problem.groups[problem.subtasks[j].group] {
+                    genome.robot[k] = r;
+                }
+            }
+            _ => {
+                let tasks = 1 + self.rng.below(2);
+                self.destroy(genome, tasks);
+            }
+        }
+    }
+
+    /// Forgets the order, robots and (unless locked) strategies of a few tasks.
+    fn destroy(&mut self, genome: &mut Genome, tasks: usize) {
+        let problem = self.problem;
+        let (lo, hi) = genome
+            .priority
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
+        for _ in 0..tasks {
+            let t = self.rng.below(problem.tasks.len());
+            if !self.locked[t] {
+                let range = problem.tasks[t].strategies.clone();
+                genome.choice[t] = range.start + self.rng.below(range.len());
+            }
+            for s in problem.tasks[t].strategies.clone() {
+                // Keep `after` order roughly: a random offset shared by the strategy.
+                let base = lo + self.rng.unit() * (hi - lo);
+                for (i, &j) in problem.strategies[s].topological.iter().enumerate() {
+                    genome.priority[j] = base + i as f64 * 1e-6 * (1.0 + hi - lo);
+                    genome.robot[j] = NONE;
+                }
+            }
+        }
+    }
+}
+
+/// The makespan of a decoded genome, infinite if it did not complete.
+pub fn makespan(partial: &Partial) -> f64 {
+    if partial.is_complete() { partial.makespan } else { f64::INFINITY }
+}
+
+/// The genome that decodes back to (at most) `plan`, a plan of `previous`
+/// (the same problem, or the one before an event): its subtasks in start
+/// order on the same robots with the same strategies, matched by id. Tasks
+/// and subtasks the plan does not know come after, longest tail first; a
+/// robot that is gone leaves its subtasks to whichever robot is first free.
+pub fn genome_of_plan(problem: &Problem, previous: &Problem, plan: &Plan) -> Genome {
+    let n = problem.subtasks.len();
+    let subtask_index: BTreeMap<&str, usize> =
+        problem.subtasks.iter().enumerate().map(|(j, s)| (s.id.as_str(), j)).collect();
+    let robot_index: BTreeMap<&str, usize> =
+        problem.robots.iter().enumerate().map(|(r, robot)| (robot.id.as_str(), r)).collect();
+    let mut choice = super::greedy::least_work_choice(problem);
+    let mut priority: Vec<f64> = vec![f64::MAX; n];
+    let mut robot = vec![NONE; n];
+    let mut placed: Vec<(f64, usize, usize)> = Vec::new();
+    for (old_robot, list) in plan.robots.iter().enumerate() {
+        let r = robot_index.get(previous.robots[old_robot].id.as_str()).copied().unwrap_or(NONE);
+        for (position, &(old, start)) in list.iter().enumerate() {
+            let Some(&j) = subtask_index.get(previous.subtasks[old].id.as_str()) else { continue };
+            placed.push((start, position, j));
+            if problem.subtasks[j].capable.contains(&r) {
+                robot[j] = r;
+            }
+            choice[problem.subtasks[j].task] = problem.subtasks[j].strategy;
+        }
+    }
+    for fixed in &problem.fixed {
+        let sub = &problem.subtasks[fixed.subtask];
+        choice[sub.task] = sub.strategy;
+    }
+    placed.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    for (rank, &(_, _, j)) in placed.iter().enumerate() {
+        priority[j] = rank as f64;
+    }
+    let tail = super::greedy::tails(problem);
+    for j in 0..n {
+        if priority[j] == f64::MAX {
+            priority[j] = placed.len() as f64 - tail[j] * 1e-3;
+        }
+    }
+    Genome { choice, priority, robot }
+}

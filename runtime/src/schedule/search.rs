@@ -1,0 +1,338 @@
+//! The anytime solver. Priority rules and the previous plan (when re-planning)
+//! give the first incumbent; large-neighbourhood search improves it; a
+//! best-first branch-and-bound then places subtasks in order of start time
+//! (strategy chosen with a task's first subtask, robot with each subtask),
+//! pruning with the bounds of `bound` and the LP bound of `lp`, which proves
+//! optimality when its open list runs dry. The two phases alternate until
+//! the time limit; everything is deterministic for a seed (no clocks decide
+//! what is explored, only when to stop).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::time::{Duration, Instant};
+
+use super::bound::Bounds;
+use super::greedy::{Rng, decode, random_genome, rule_genomes, tails};
+use super::local::{Improver, genome_of_plan, makespan};
+use super::lp;
+use super::partial::Partial;
+use super::problem::{InstanceError, Problem};
+use super::solution::{Plan, Status};
+
+/// How to solve.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub time_limit: Duration,
+    pub seed: u64,
+    /// A plan to start from: of this problem, or of the problem before an event.
+    pub warm_start: Option<(Problem, Plan)>,
+    /// Stop as soon as a plan this good is found.
+    pub target: Option<f64>,
+    /// Most branch-and-bound nodes kept open at once (memory).
+    pub max_open_nodes: usize,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            time_limit: Duration::from_secs(10),
+            seed: 0,
+            warm_start: None,
+            target: None,
+            max_open_nodes: 400_000,
+        }
+    }
+}
+
+/// What the solver reports as it goes.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub makespan: f64,
+    pub bound: f64,
+    pub nodes: u64,
+    pub elapsed: Duration,
+    pub phase: &'static str,
+}
+
+/// The result of a solve.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub plan: Plan,
+    /// Proven lower bound on the optimal makespan.
+    pub bound: f64,
+    pub status: Status,
+    pub nodes: u64,
+    pub elapsed: Duration,
+    /// The best of the priority rules alone.
+    pub greedy_makespan: f64,
+    /// When the returned plan was found.
+    pub found_after: Duration,
+}
+
+impl Outcome {
+    /// Relative gap between makespan and bound.
+    pub fn gap(&self) -> f64 {
+        if self.plan.makespan <= 0.0 {
+            0.0
+        } else {
+            (self.plan.makespan - self.bound).max(0.0) / self.plan.makespan
+        }
+    }
+}
+
+const EPS: f64 = 1e-7;
+
+struct Node {
+    bound: f64,
+    partial: Partial,
+}
+
+impl PartialEq for Node {
+    fn eq(&self, other: &Node) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Node {}
+impl PartialOrd for Node {
+    fn partial_cmp(&self, other: &Node) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Node {
+    /// The heap pops the least bound first, then the deepest, then the
+    /// earliest placed sequence (a total order, so runs are reproducible).
+    fn cmp(&self, other: &Node) -> Ordering {
+        other
+            .bound
+            .total_cmp(&self.bound)
+            .then(self.partial.sequence.len().cmp(&other.partial.sequence.len()))
+            .then(other.partial.sequence.cmp(&self.partial.sequence))
+    }
+}
+
+/// Everything one solve shares between phases.
+struct Solver<'a, F: FnMut(&Progress)> {
+    problem: &'a Problem,
+    options: &'a Options,
+    bounds: Bounds,
+    started: Instant,
+    deadline: Instant,
+    best: Partial,
+    found_after: Duration,
+    bound: f64,
+    nodes: u64,
+    progress: F,
+    last_report: Instant,
+}
+
+impl<F: FnMut(&Progress)> Solver<'_, F> {
+    fn out_of_time(&self) -> bool {
+        Instant::now() >= self.deadline
+    }
+
+    fn best_makespan(&self) -> f64 {
+        makespan(&self.best)
+    }
+
+    fn done(&self) -> bool {
+        self.best_makespan() <= self.bound + EPS
+            || self.options.target.is_some_and(|t| self.best_makespan() <= t + EPS)
+    }
+
+    fn offer(&mut self, partial: &Partial, phase: &'static str) {
+        if makespan(partial) < self.best_makespan() - EPS {
+            self.best = partial.clone();
+            self.found_after = self.started.elapsed();
+            self.report(phase, true);
+        }
+    }
+
+    fn report(&mut self, phase: &'static str, forced: bool) {
+        if forced || self.last_report.elapsed() >= Duration::from_secs(1) {
+            self.last_report = Instant::now();
+            let progress = Progress {
+                makespan: self.best_makespan(),
+                bound: self.bound,
+                nodes: self.nodes,
+                elapsed: self.started.elapsed(),
+                phase,
+            };
+            (self.progress)(&progress);
+        }
+    }
+
+    /// Best-first branch-and-bound, for about `budget` bound evaluations.
+    /// Returns the open list when it stopped early (to resume), or `None`
+    /// once the search space is exhausted.
+    fn branch_and_bound(&mut self, mut open: BinaryHeap<Node>, budget: u64) -> Option<BinaryHeap<Node>> {
+        let problem = self.problem;
+        let mut evaluated = 0;
+        let mut candidates = Vec::new();
+        while let Some(node) = open.pop() {
+            if node.bound >= self.best_makespan() - EPS {
+                // Best-first: every other open node is at least as bad.
+                open.clear();
+                break;
+            }
+            self.bound = self.bound.max(node.bound);
+            if evaluated >= budget || self.out_of_time() || open.len() >= self.options.max_open_nodes {
+                open.push(node);
+                return Some(open);
+            }
+            self.nodes += 1;
+            if self.nodes.is_multiple_of(4096) {
+                self.report("branch-and-bound", false);
+            }
+            let partial = node.partial;
+            candidates.clear();
+            partial.for_each_candidate(problem, None, |j, release| candidates.push((j, release)));
+            for &(j, release) in &candidates {
+                for &r in partial.robots_for(problem, j) {
+                    let start = partial.earliest_start(problem, j, r, release);
+                    if start < partial.last_start - EPS {
+                        continue;
+                    }
+                    let mut child = partial.clone();
+                    child.place(problem, j, r, start);
+                    if child.is_complete() {
+                        self.offer(&child, "branch-and-bound");
+                        continue;
+                    }
+                    evaluated += 1;
+                    let bound = self.bounds.lower_bound(problem, &child).max(node.bound);
+                    if bound < self.best_makespan() - EPS {
+                        open.push(Node { bound, partial: child });
+                    }
+                }
+            }
+        }
+        // Exhausted: nothing better than the incumbent exists.
+        self.bound = self.bound.max(self.best_makespan());
+        None
+    }
+}
+
+/// Solves `problem` within `options.time_limit`, calling `progress` on each
+/// improvement and about once a second.
+pub fn solve(
+    problem: &Problem,
+    options: &Options,
+    progress: impl FnMut(&Progress),
+) -> Result<Outcome, InstanceError> {
+    let started = Instant::now();
+    let bounds = Bounds::new(problem);
+    let root = Partial::new(problem);
+    let mut bound = bounds.lower_bound(problem, &root);
+    if problem.fixed.is_empty() {
+        bound = bound.max(lp::load_bound(problem, &bounds));
+    }
+    // The priority rules: the baseline and the first incumbent.
+    let mut best: Option<Partial> = None;
+    let mut best_genome = None;
+    let mut greedy_makespan = f64::INFINITY;
+    for genome in rule_genomes(problem) {
+        let partial = decode(problem, &genome);
+        let m = makespan(&partial);
+        greedy_makespan = greedy_makespan.min(m);
+        if best.as_ref().is_none_or(|b| m < makespan(b)) {
+            best = Some(partial);
+            best_genome = Some(genome);
+        }
+    }
+    if let Some((previous, plan)) = &options.warm_start {
+        let genome = genome_of_plan(problem, previous, plan);
+        let partial = decode(problem, &genome);
+        if best.as_ref().is_none_or(|b| makespan(&partial) <= makespan(b)) {
+            best = Some(partial);
+            best_genome = Some(genome);
+        }
+    }
+    let (Some(best), Some(best_genome)) = (best, best_genome) else {
+        return Err(InstanceError::NoSchedule("no priority rule produced a schedule".into()));
+    };
+    if !best.is_complete() {
+        return Err(InstanceError::NoSchedule(
+            "the list scheduler got stuck: the precedences and exclusions cannot all hold".into(),
+        ));
+    }
+    let mut solver = Solver {
+        problem,
+        options,
+        bounds,
+        started,
+        deadline: started + options.time_limit,
+        found_after: started.elapsed(),
+        best,
+        bound,
+        nodes: 0,
+        progress,
+        last_report: started,
+    };
+    solver.report("greedy", true);
+    let mut improver = Improver::new(problem, best_genome, options.seed);
+    let mut rng = Rng::new(options.seed.wrapping_add(1));
+    let tail = tails(problem);
+    for _ in 0..8 {
+        improver.offer(random_genome(problem, &mut rng, &tail));
+    }
+    let mut open = Some(BinaryHeap::from([Node { bound: solver.bound, partial: root }]));
+    // Work is split in rounds counted in decodes and bound evaluations (not
+    // clock time, so a seed gives the same path). The tree's share halves
+    // whenever four slices in a row neither raised the bound nor found a plan.
+    let mut round: u64 = 0;
+    let mut tree_share = 1.0f64;
+    let mut flat_slices = 0;
+    while !solver.done() && !solver.out_of_time() {
+        round += 1;
+        let moves = 4000 * round.min(16);
+        for i in 0..moves {
+            if improver.step() {
+                let partial = improver.best_partial.clone();
+                solver.offer(&partial, "local search");
+                if solver.done() {
+                    break;
+                }
+            }
+            if i % 256 == 0 && solver.out_of_time() {
+                break;
+            }
+        }
+        if solver.done() || solver.out_of_time() {
+            break;
+        }
+        let Some(heap) = open.take() else { continue };
+        let (bound, incumbent) = (solver.bound, solver.best_makespan());
+        let budget = (moves as f64 * tree_share).max(1000.0) as u64;
+        open = solver.branch_and_bound(heap, budget);
+        if open.as_ref().is_some_and(|h| h.len() >= options.max_open_nodes) {
+            // Full: its bound stays, the tree goes; local search from now on.
+            open = None;
+        }
+        if solver.best_makespan() < incumbent - EPS {
+            let found = solver.best.clone();
+            improver.offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &found)));
+            flat_slices = 0;
+        } else if solver.bound <= bound + EPS {
+            flat_slices += 1;
+            if flat_slices == 4 {
+                flat_slices = 0;
+                tree_share = (tree_share / 2.0).max(1.0 / 64.0);
+            }
+        } else {
+            flat_slices = 0;
+        }
+    }
+    let best_makespan = solver.best_makespan();
+    let status = if best_makespan <= solver.bound + EPS { Status::Optimal } else { Status::Feasible };
+    solver.bound = solver.bound.min(best_makespan);
+    solver.report("done", true);
+    Ok(Outcome {
+        plan: Plan::from_partial(problem, &solver.best),
+        bound: solver.bound,
+        status,
+        nodes: solver.nodes,
+        elapsed: solver.started.elapsed(),
+        greedy_makespan,
+        found_after: solver.found_after,
+    })
+}

@@ -1,0 +1,120 @@
+//! Plans and their `mrta-sched-solution/1` form: the chosen strategy of each
+//! task and each robot's timed sequence of subtasks.
+
+use serde::{Deserialize, Serialize};
+
+use super::partial::Partial;
+use super::problem::Problem;
+
+/// A complete schedule in the solver's indices.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Chosen strategy of each task, as an index into the task's strategies.
+    pub strategies: Vec<usize>,
+    /// Each robot's subtasks (global indices) with their starts, in execution order.
+    pub robots: Vec<Vec<(usize, f64)>>,
+    pub makespan: f64,
+}
+
+impl Plan {
+    /// The plan of a complete partial schedule.
+    pub fn from_partial(problem: &Problem, partial: &Partial) -> Plan {
+        let strategies = (0..problem.tasks.len())
+            .map(|t| partial.strategy[t].map_or(0, |s| s - problem.tasks[t].strategies.start))
+            .collect();
+        let robots = partial
+            .robot_plan
+            .iter()
+            .map(|plan| plan.iter().map(|&j| (j, partial.start[j])).collect())
+            .collect();
+        Plan { strategies, robots, makespan: partial.makespan }
+    }
+
+    /// The global strategy index chosen for each task.
+    pub fn global_strategies(&self, problem: &Problem) -> Vec<usize> {
+        self.strategies.iter().enumerate().map(|(t, &s)| problem.tasks[t].strategies.start + s).collect()
+    }
+}
+
+/// How far the search got.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+pub enum Status {
+    /// The makespan meets the proven lower bound.
+    Optimal,
+    /// A schedule, not proven optimal when the time ran out.
+    Feasible,
+}
+
+/// An `mrta-sched-solution/1` document.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SolutionFile {
+    #[serde(default)]
+    pub format: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub status: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub makespan: Option<f64>,
+    #[serde(default)]
+    pub bound: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_time_s: Option<f64>,
+    pub strategies: Vec<usize>,
+    pub robots: Vec<RobotSchedule>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RobotSchedule {
+    pub robot: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_id: Option<String>,
+    pub schedule: Vec<Entry>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Entry {
+    pub subtask: String,
+    pub start: f64,
+    pub end: f64,
+}
+
+impl SolutionFile {
+    /// The document for a plan, with the search's bound, status and time.
+    pub fn new(problem: &Problem, plan: &Plan, bound: f64, status: Status, wall_time_s: f64) -> SolutionFile {
+        let robots = plan
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(r, list)| RobotSchedule {
+                robot: r,
+                robot_id: Some(problem.robots[r].id.clone()),
+                schedule: list
+                    .iter()
+                    .map(|&(j, start)| Entry {
+                        subtask: problem.subtasks[j].id.clone(),
+                        start,
+                        end: start + problem.subtasks[j].duration,
+                    })
+                    .collect(),
+            })
+            .collect();
+        SolutionFile {
+            format: Some("mrta-sched-solution/1".into()),
+            instance: Some(problem.name.clone()),
+            solver: Some(format!("dexter-runtime {}", env!("CARGO_PKG_VERSION"))),
+            status: Some(match status {
+                Status::Optimal => "OPTIMAL".into(),
+                Status::Feasible => "FEASIBLE".into(),
+            }),
+            makespan: Some(plan.makespan),
+            bound: Some(bound),
+            wall_time_s: Some(wall_time_s),
+            strategies: plan.strategies.clone(),
+            robots,
+        }
+    }
+}

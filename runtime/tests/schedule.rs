@@ -1,0 +1,494 @@
+//! The scheduler against its oracles: the 40 tiny benchmark instances'
+//! brute-force optima, an independent exhaustive solver on generated
+//! instances, and the independent validator (which must accept every
+//! solver output and reject each kind of planted violation); errors for
+//! every kind of unusable instance; re-planning with fixed subtasks; a
+//! snapshot of one plan.
+
+mod exhaustive;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use dexter_runtime::schedule::problem::{
+    Instance, InstanceError, PrecedenceKind, PrecedenceSpec, RobotSpec, StrategySpec, SubtaskSpec, TaskSpec,
+};
+use dexter_runtime::schedule::solution::RobotSchedule;
+use dexter_runtime::schedule::validate::{ViolationKind, validate};
+use dexter_runtime::schedule::{Fixed, Options, Outcome, Problem, SolutionFile, Status, solve};
+use proptest::prelude::*;
+
+fn bench_dir() -> PathBuf {
+    // CI lays shared/ beside the clone; the tests need it.
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/sched");
+    assert!(dir.is_dir(), "{} is missing", dir.display());
+    dir
+}
+
+fn load(path: &std::path::Path) -> Problem {
+    Problem::from_json(&std::fs::read_to_string(path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn options(seconds: f64) -> Options {
+    Options { time_limit: Duration::from_secs_f64(seconds), ..Options::default() }
+}
+
+fn solved(problem: &Problem, seconds: f64) -> (Outcome, SolutionFile) {
+    let outcome = solve(problem, &options(seconds), |_| {}).expect("solvable");
+    let file = SolutionFile::new(problem, &outcome.plan, outcome.bound, outcome.status, 0.0);
+    (outcome, file)
+}
+
+fn assert_valid(problem: &Problem, file: &SolutionFile) {
+    let report = validate(&problem.instance, file);
+    assert!(report.violations.is_empty(), "{}: {:?}", problem.name, report.violations);
+    assert!((report.makespan - file.makespan.unwrap()).abs() < 1e-6);
+}
+
+fn tiny_instances() -> Vec<(String, Problem, f64)> {
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(bench_dir().join("tiny")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    let out: Vec<_> = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .map(|p| {
+            let problem = load(p);
+            let value: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+            let optimum = value["meta"]["brute_force_optimum"].as_f64().expect("an optimum");
+            (problem.name.clone(), problem, optimum)
+        })
+        .collect();
+    assert_eq!(out.len(), 40);
+    out
+}
+
+#[test]
+fn tiny_instances_reach_the_brute_force_optimum_and_prove_it() {
+    for (name, problem, optimum) in tiny_instances() {
+        let (outcome, file) = solved(&problem, 10.0);
+        assert!(
+            (outcome.plan.makespan - optimum).abs() < 1e-6,
+            "{name}: {} vs {optimum}",
+            outcome.plan.makespan
+        );
+        assert_eq!(outcome.status, Status::Optimal, "{name}");
+        assert!(outcome.bound <= optimum + 1e-6, "{name}: bound {} above {optimum}", outcome.bound);
+        assert_valid(&problem, &file);
+    }
+}
+
+#[test]
+fn the_exhaustive_oracle_agrees_with_the_tiny_optima() {
+    let mut checked = 0;
+    for (name, problem, optimum) in tiny_instances() {
+        if exhaustive::size(&problem.instance) > 3e4 {
+            continue;
+        }
+        let found = exhaustive::optimum(&problem.instance).expect("feasible");
+        assert!((found - optimum).abs() < 1e-6, "{name}: oracle {found} vs {optimum}");
+        checked += 1;
+    }
+    assert!(checked >= 10, "only {checked} tiny instances are small enough");
+}
+
+#[test]
+fn small_benchmark_instances_are_solved_and_valid() {
+    for name in ["small_01", "small_02", "small_03", "small_04"] {
+        let problem = load(&bench_dir().join(format!("instances/{name}.json")));
+        let (outcome, file) = solved(&problem, 5.0);
+        assert_eq!(outcome.status, Status::Optimal, "{name}");
+        assert_valid(&problem, &file);
+    }
+    // A large one within a short limit: still a valid plan and a bound below it.
+    let problem = load(&bench_dir().join("instances/large_00.json"));
+    let (outcome, file) = solved(&problem, 1.0);
+    assert!(outcome.bound <= outcome.plan.makespan + 1e-9);
+    assert!(outcome.plan.makespan <= outcome.greedy_makespan + 1e-9);
+    assert_valid(&problem, &file);
+}
+
+/// A generated subtask: skill, duration, place, after the previous, with the previous.
+type GeneratedSubtask = (u8, u8, u8, bool, bool);
+
+/// A small random instance, from the proptest strategy's numbers.
+fn generated(
+    robots: &[(u8, u8, u8)],
+    tasks: &[Vec<Vec<GeneratedSubtask>>],
+    links: &[(u8, u8, u8)],
+) -> Instance {
+    let skills = ["a", "b", "c"];
+    let robots: Vec<RobotSpec> = robots
+        .iter()
+        .enumerate()
+        .map(|(r, &(x, speed, mask))| RobotSpec {
+            id: format!("r{r}"),
+            start: [f64::from(x % 10), f64::from(x / 10)],
+            speed: 0.5 + f64::from(speed % 4) * 0.5,
+            // Robot 0 can do everything, so every instance is feasible.
+            skills: (0..3)
+                .filter(|s| r == 0 || mask & (1 << s) != 0)
+                .map(|s| skills[s].to_string())
+                .collect(),
+        })
+        .collect();
+    let tasks: Vec<TaskSpec> = tasks
+        .iter()
+        .enumerate()
+        .map(|(t, strategies)| TaskSpec {
+            id: format!("t{t}"),
+            strategies: strategies
+                .iter()
+                .enumerate()
+                .map(|(s, subs)| StrategySpec {
+                    id: format!("t{t}.s{s}"),
+                    subtasks: subs
+                        .iter()
+                        .enumerate()
+                        .map(|(k, &(skill, duration, place, after, same))| SubtaskSpec {
+                            id: format!("t{t}.s{s}.k{k}"),
+                            skill: skills[usize::from(skill % 3)].to_string(),
+                            duration: f64::from(duration % 9),
+                            location: [f64::from(place % 10), f64::from(place / 10 % 10)],
+                            after: if after && k > 0 { vec![k - 1] } else { vec![] },
+                            same_robot_as: if same && k > 0 { vec![k - 1] } else { vec![] },
+                        })
+                        .collect(),
+                })
+                .collect(),
+        })
+        .collect();
+    let nt = tasks.len();
+    let mut task_precedences = Vec::new();
+    let mut task_exclusions = Vec::new();
+    for &(a, b, kind) in links {
+        let (a, b) = (usize::from(a) % nt, usize::from(b) % nt);
+        if a >= b {
+            continue;
+        }
+        match kind % 3 {
+            0 => task_precedences.push(PrecedenceSpec {
+                before: a,
+                after: b,
+                kind: PrecedenceKind::StartStart,
+            }),
+            1 => {
+                task_precedences.push(PrecedenceSpec { before: a, after: b, kind: PrecedenceKind::EndStart })
+            }
+            _ => task_exclusions.push([a, b]),
+        }
+    }
+    Instance {
+        format: "mrta-sched/1".into(),
+        name: "generated".into(),
+        robots,
+        tasks,
+        task_precedences,
+        task_exclusions,
+        meta: None,
+    }
+}
+
+fn subtask() -> impl Strategy<Value = GeneratedSubtask> {
+    (any::<u8>(), any::<u8>(), any::<u8>(), any::<bool>(), any::<bool>())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_solver_matches_the_exhaustive_oracle(
+        robots in prop::collection::vec((any::<u8>(), any::<u8>(), any::<u8>()), 1..=2),
+        tasks in prop::collection::vec(
+            prop::collection::vec(prop::collection::vec(subtask(), 1..=2), 1..=2), 1..=3),
+        links in prop::collection::vec((any::<u8>(), any::<u8>(), any::<u8>()), 0..=2),
+    ) {
+        let instance = generated(&robots, &tasks, &links);
+        prop_assume!(exhaustive::size(&instance) <= 2e4);
+        let problem = Problem::new(instance.clone()).expect("generated instances are valid");
+        let (outcome, file) = solved(&problem, 5.0);
+        let optimum = exhaustive::optimum(&instance).expect("feasible");
+        prop_assert!((outcome.plan.makespan - optimum).abs() < 1e-6, "solver {} vs oracle {}", outcome.plan.makespan, optimum);
+        prop_assert_eq!(outcome.status, Status::Optimal);
+        prop_assert!(outcome.bound <= optimum + 1e-6);
+        let report = validate(&instance, &file);
+        prop_assert!(report.violations.is_empty(), "{:?}", report.violations);
+    }
+}
+
+/// A solved instance with every constraint kind: skills, travel, `after`,
+/// same-robot, both precedences and an exclusion.
+fn rich() -> (Problem, SolutionFile) {
+    let mut problem = load(&bench_dir().join("tiny/tiny_01.json")).instance;
+    problem.task_precedences.push(PrecedenceSpec { before: 1, after: 0, kind: PrecedenceKind::EndStart });
+    let problem = Problem::new(problem).unwrap();
+    let (_, file) = solved(&problem, 5.0);
+    assert_valid(&problem, &file);
+    (problem, file)
+}
+
+fn kinds(problem: &Problem, file: &SolutionFile) -> Vec<ViolationKind> {
+    let mut kinds: Vec<_> = validate(&problem.instance, file).violations.iter().map(|v| v.kind).collect();
+    kinds.dedup();
+    kinds
+}
+
+/// Takes subtask `id` from robot `from`'s schedule to the end of robot `to`'s.
+fn move_to_robot(file: &mut SolutionFile, id: &str, from: usize, to: usize) {
+    let entry = file.robots.iter_mut().find(|x| x.robot == from).unwrap();
+    let at = entry.schedule.iter().position(|e| e.subtask == id).unwrap();
+    let moved = entry.schedule.remove(at);
+    match file.robots.iter_mut().find(|x| x.robot == to) {
+        Some(x) => x.schedule.push(moved),
+        None => file.robots.push(RobotSchedule { robot: to, robot_id: None, schedule: vec![moved] }),
+    }
+}
+
+/// Moves one subtask by `delta` (start and end), as a planted violation.
+fn shift(file: &mut SolutionFile, id: &str, delta: f64) {
+    for robot in &mut file.robots {
+        for entry in &mut robot.schedule {
+            if entry.subtask == id {
+                entry.start += delta;
+                entry.end += delta;
+            }
+        }
+    }
+}
+
+#[test]
+fn the_validator_rejects_planted_violations_of_each_kind() {
+    let (problem, file) = rich();
+    let instance = &problem.instance;
+    let find = |id: &str| {
+        file.robots
+            .iter()
+            .find_map(|r| r.schedule.iter().find(|e| e.subtask == id).map(|e| (r.robot, e.clone())))
+    };
+    let all: Vec<(usize, String)> = file
+        .robots
+        .iter()
+        .flat_map(|r| r.schedule.iter().map(move |e| (r.robot, e.subtask.clone())))
+        .collect();
+
+    // Wrong makespan; missing subtask; wrong strategy index.
+    let mut bad = file.clone();
+    bad.makespan = Some(bad.makespan.unwrap() + 1.0);
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::WrongMakespan));
+    let mut bad = file.clone();
+    let (r, _) = all[0].clone();
+    bad.robots.iter_mut().find(|x| x.robot == r).unwrap().schedule.remove(0);
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::MissingSubtask));
+    let mut bad = file.clone();
+    let multi = instance.tasks.iter().position(|t| t.strategies.len() > 1);
+    if let Some(t) = multi {
+        bad.strategies[t] = (bad.strategies[t] + 1) % instance.tasks[t].strategies.len();
+        assert!(kinds(&problem, &bad).contains(&ViolationKind::WrongStrategy));
+    }
+    let mut bad = file.clone();
+    bad.strategies[0] = 99;
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::WrongStrategy));
+
+    // Skill mismatch: give a subtask to a robot without its skill.
+    let mut bad = file.clone();
+    'outer: for (r, id) in &all {
+        let sub =
+            instance.tasks.iter().flat_map(|t| &t.strategies).flat_map(|s| &s.subtasks).find(|s| &s.id == id);
+        let skill = &sub.unwrap().skill;
+        for other in 0..instance.robots.len() {
+            if other != *r && !instance.robots[other].skills.contains(skill) {
+                move_to_robot(&mut bad, id, *r, other);
+                break 'outer;
+            }
+        }
+    }
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::SkillMismatch));
+
+    // Overlap and travel on one robot: pull its second subtask onto the first.
+    let busy = file.robots.iter().find(|r| r.schedule.len() >= 2).expect("a robot with two subtasks");
+    let (first, second) = (busy.schedule[0].clone(), busy.schedule[1].clone());
+    let mut bad = file.clone();
+    shift(&mut bad, &second.subtask, first.start - second.start);
+    let k = kinds(&problem, &bad);
+    assert!(k.contains(&ViolationKind::Overlap), "{k:?}");
+    let mut bad = file.clone();
+    let travel_gap = second.start - first.end;
+    if travel_gap > 1e-3 {
+        shift(&mut bad, &second.subtask, -travel_gap / 2.0);
+        assert!(kinds(&problem, &bad).contains(&ViolationKind::TravelTooShort));
+    }
+    let mut bad = file.clone();
+    shift(&mut bad, &busy.schedule[0].subtask, -first.start - 1.0);
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::NegativeStart));
+    let mut bad = file.clone();
+    bad.robots[0].schedule[0].end += 0.5;
+    assert!(kinds(&problem, &bad).contains(&ViolationKind::WrongEnd));
+
+    // Precedences and exclusion: move the later task to time zero.
+    let window = |t: usize, f: &SolutionFile| {
+        let s = &instance.tasks[t].strategies[f.strategies[t]];
+        s.subtasks.iter().map(|x| find(&x.id).unwrap().1).collect::<Vec<_>>()
+    };
+    let early = |t: usize, kind: ViolationKind| {
+        let mut bad = file.clone();
+        let entries = window(t, &bad);
+        let start = entries.iter().map(|e| e.start).fold(f64::INFINITY, f64::min);
+        for e in entries {
+            shift(&mut bad, &e.subtask, -start);
+        }
+        assert!(kinds(&problem, &bad).contains(&kind), "{kind:?}: {:?}", kinds(&problem, &bad));
+    };
+    for p in &instance.task_precedences {
+        let kind = match p.kind {
+            PrecedenceKind::StartStart => ViolationKind::StartStartViolated,
+            PrecedenceKind::EndStart => ViolationKind::EndStartViolated,
+        };
+        let before_start = window(p.before, &file).iter().map(|e| e.start).fold(f64::INFINITY, f64::min);
+        if before_start > 1e-3 {
+            early(p.after, kind);
+        }
+    }
+    let &[a, b] = instance.task_exclusions.first().expect("an exclusion");
+    let later = if window(a, &file)[0].start > window(b, &file)[0].start { a } else { b };
+    early(later, ViolationKind::ExclusionOverlap);
+
+    // `after` and same-robot within a strategy.
+    let mut after_checked = false;
+    let mut same_checked = false;
+    for (t, task) in instance.tasks.iter().enumerate() {
+        let s = &task.strategies[file.strategies[t]];
+        for sub in &s.subtasks {
+            if let Some(&a) = sub.after.first() {
+                let before = find(&s.subtasks[a].id).unwrap().1;
+                let mut bad = file.clone();
+                let me = find(&sub.id).unwrap().1;
+                shift(&mut bad, &sub.id, before.start - me.start);
+                assert!(kinds(&problem, &bad).contains(&ViolationKind::AfterViolated));
+                after_checked = true;
+            }
+            if let Some(&o) = sub.same_robot_as.first() {
+                let mut bad = file.clone();
+                let (r, _) = find(&s.subtasks[o].id).unwrap();
+                move_to_robot(&mut bad, &s.subtasks[o].id, r, (r + 1) % instance.robots.len());
+                assert!(kinds(&problem, &bad).contains(&ViolationKind::SameRobotViolated));
+                same_checked = true;
+            }
+        }
+    }
+    assert!(after_checked && same_checked, "the instance lacks `after` or same-robot subtasks");
+}
+
+fn error_of(edit: impl FnOnce(&mut serde_json::Value)) -> InstanceError {
+    let path = bench_dir().join("tiny/tiny_01.json");
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut value);
+    match Problem::from_json(&value.to_string()) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn unusable_instances_are_errors_naming_the_cause() {
+    let e = error_of(|v| v["tasks"][0]["strategies"][0]["subtasks"][0]["skill"] = "teleport".into());
+    assert!(matches!(&e, InstanceError::NoCapableRobot { skill, .. } if skill == "teleport"), "{e}");
+    assert!(e.to_string().contains("teleport"));
+    let e = error_of(|v| {
+        v["task_precedences"] = serde_json::json!([{"before": 0, "after": 1}, {"before": 1, "after": 2}, {"before": 2, "after": 0}])
+    });
+    assert!(matches!(e, InstanceError::PrecedenceCycle { .. }), "{e}");
+    assert!(e.to_string().contains("t0"), "{e}");
+    let e = error_of(|v| {
+        let subs = &mut v["tasks"][0]["strategies"][0]["subtasks"];
+        subs[0]["after"] = serde_json::json!([1]);
+        subs[1]["after"] = serde_json::json!([0]);
+    });
+    assert!(matches!(e, InstanceError::AfterCycle { task: 0, strategy: 0, .. }), "{e}");
+    let e = error_of(|v| {
+        let subs = &mut v["tasks"][0]["strategies"][0]["subtasks"];
+        subs[0]["skill"] = "skill_x".into();
+        subs[1]["skill"] = "skill_y".into();
+        subs[1]["same_robot_as"] = serde_json::json!([0]);
+        v["robots"][0]["skills"] = serde_json::json!(["skill_x"]);
+        v["robots"][1]["skills"] = serde_json::json!(["skill_y"]);
+        v["robots"][2]["skills"] = serde_json::json!(["skill0", "skill1", "skill2", "skill3"]);
+    });
+    assert!(matches!(e, InstanceError::NoRobotForGroup { .. }), "{e}");
+    let e = error_of(|v| v["task_exclusions"] = serde_json::json!([[1, 1]]));
+    assert!(matches!(e, InstanceError::SelfExclusion { task: 1 }), "{e}");
+    let e = error_of(|v| v["task_exclusions"] = serde_json::json!([[0, 7]]));
+    assert!(matches!(e, InstanceError::IndexOutOfRange { index: 7, .. }), "{e}");
+    let e = error_of(|v| v["tasks"][0]["strategies"][0]["subtasks"][0]["duration"] = (-1.0).into());
+    assert!(matches!(e, InstanceError::NegativeDuration { .. }), "{e}");
+    let e = error_of(|v| v["robots"][0]["speed"] = 0.into());
+    assert!(matches!(e, InstanceError::NonPositiveSpeed { robot: 0, .. }), "{e}");
+    let e = error_of(|v| v["tasks"][0]["strategies"][0]["subtasks"][0]["after"] = serde_json::json!([5]));
+    assert!(matches!(e, InstanceError::IndexOutOfRange { index: 5, field: "after", .. }), "{e}");
+    let e = error_of(|v| v["tasks"][0]["strategies"][0]["subtasks"][0]["after"] = serde_json::json!([0]));
+    assert!(matches!(e, InstanceError::SelfReference { .. }), "{e}");
+    let e = error_of(|v| v["tasks"][1]["strategies"][0]["subtasks"][0]["id"] = "t0.s0.k0".into());
+    assert!(matches!(e, InstanceError::DuplicateSubtaskId { .. }), "{e}");
+    let e = error_of(|v| v["format"] = "other".into());
+    assert!(matches!(e, InstanceError::WrongFormat(_)), "{e}");
+    // Not JSON, NaN-like values and the wrong shapes never panic.
+    for text in ["", "{", "[]", "{\"format\": \"mrta-sched/1\"}", "{\"robots\": 1e999}", "\u{0}"] {
+        assert!(Problem::from_json(text).is_err(), "{text:?}");
+    }
+}
+
+#[test]
+fn fixed_subtasks_stay_and_a_warm_replan_is_no_worse() {
+    let problem = load(&bench_dir().join("instances/small_03.json"));
+    let (first, _) = solved(&problem, 5.0);
+    // At half the makespan, what has started stays where it is.
+    let now = first.plan.makespan / 2.0;
+    let fixed: Vec<Fixed> = first
+        .plan
+        .robots
+        .iter()
+        .enumerate()
+        .flat_map(|(r, list)| {
+            list.iter().filter(|(_, s)| *s <= now).map(move |&(j, start)| Fixed {
+                subtask: j,
+                robot: r,
+                start,
+            })
+        })
+        .collect();
+    assert!(!fixed.is_empty());
+    let replan = problem.clone().with_fixed(fixed.clone(), now).unwrap();
+    let warm = Options { warm_start: Some((problem.clone(), first.plan.clone())), ..options(2.0) };
+    let outcome = solve(&replan, &warm, |_| {}).unwrap();
+    for f in &fixed {
+        assert!(
+            outcome.plan.robots[f.robot].iter().any(|&(j, s)| j == f.subtask && (s - f.start).abs() < 1e-9)
+        );
+    }
+    for list in &outcome.plan.robots {
+        for &(j, s) in list {
+            assert!(fixed.iter().any(|f| f.subtask == j) || s >= now - 1e-9, "new work starts before now");
+        }
+    }
+    // Nothing changed, so the old plan is still optimal.
+    assert!((outcome.plan.makespan - first.plan.makespan).abs() < 1e-6);
+    let file = SolutionFile::new(&replan, &outcome.plan, outcome.bound, outcome.status, 0.0);
+    assert_valid(&replan, &file);
+    // Inconsistent fixed parts are errors.
+    assert!(problem.clone().with_fixed(vec![Fixed { subtask: 0, robot: 99, start: 0.0 }], 1.0).is_err());
+    assert!(problem.clone().with_fixed(fixed, -1.0).is_err());
+}
+
+#[test]
+fn the_same_seed_gives_the_same_plan() {
+    let problem = load(&bench_dir().join("instances/small_00.json"));
+    let (a, file) = solved(&problem, 10.0);
+    let (b, _) = solved(&problem, 10.0);
+    assert_eq!(a.plan, b.plan);
+    assert_eq!(a.status, Status::Optimal);
+    let mut file = file;
+    file.wall_time_s = None;
+    file.solver = None;
+    insta::assert_json_snapshot!("small_00_plan", file);
+}
