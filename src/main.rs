@@ -1,8 +1,10 @@
 //! `dexterc`, the dexter command line: `check` reports every mistake in
-//! `.dx` files; `explain` describes a diagnostic code.
+//! `.dx` files; `explain` describes a diagnostic code; `schedule` and
+//! `validate` solve and check `mrta-sched/1` scheduling instances.
 
 mod compile;
 mod report;
+mod schedule;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -51,6 +53,30 @@ enum Command {
         /// State-based Büchi acceptance instead of transition-based generalised Büchi.
         #[arg(long)]
         ba: bool,
+    },
+    /// Schedule an `mrta-sched/1` instance; writes an `mrta-sched-solution/1` document.
+    Schedule {
+        /// The instance (JSON).
+        instance: PathBuf,
+        /// Seconds to search before returning the best schedule found.
+        #[arg(long, default_value_t = 10.0)]
+        time_limit: f64,
+        /// Seed of the randomised search (the same seed gives the same search).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to write the solution (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Report progress on stderr even when it is not a terminal.
+        #[arg(long)]
+        progress: bool,
+    },
+    /// Check a solution against its instance; prints the makespan.
+    Validate {
+        /// The `mrta-sched/1` instance.
+        instance: PathBuf,
+        /// The `mrta-sched-solution/1` document.
+        solution: PathBuf,
     },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
@@ -108,6 +134,16 @@ fn main() -> ExitCode {
         Command::Compile { file, emit, format } => compile(&file, emit, format),
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
         Command::Explain { code } => explain(&code),
+        Command::Schedule { instance, time_limit, seed, out, progress } => {
+            schedule::schedule(&schedule::ScheduleArgs {
+                instance: &instance,
+                time_limit,
+                seed,
+                out: out.as_deref(),
+                progress,
+            })
+        }
+        Command::Validate { instance, solution } => schedule::validate(&instance, &solution),
     }
 }
 
