@@ -5,7 +5,7 @@
 //! new ids) and the changed instance is solved cold and warm (from the first
 //! plan, stopping when it matches the cold makespan): their times and ratio.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [FILTER]`
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [FILTER]`
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -48,11 +48,13 @@ fn main() {
     let mut time_limit = 10.0;
     let mut seed = 0;
     let mut filter = String::new();
+    let mut cold_only = false;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--time-limit" => time_limit = args.next().and_then(|s| s.parse().ok()).unwrap_or(time_limit),
             "--seed" => seed = args.next().and_then(|s| s.parse().ok()).unwrap_or(seed),
+            "--cold-only" => cold_only = true,
             _ => filter = arg,
         }
     }
@@ -113,7 +115,25 @@ fn main() {
             }
         })
         .expect("solvable");
+        if verbose {
+            eprintln!("  {} nodes, {} moves in {:.3} s", cold.nodes, cold.moves, cold.elapsed.as_secs_f64());
+        }
         let (best, _, proven) = known.get(&name).cloned().unwrap_or((f64::NAN, f64::NAN, "?".into()));
+        if cold_only {
+            println!(
+                "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4}",
+                name,
+                cold.plan.makespan,
+                cold.bound,
+                cold.gap() * 100.0,
+                cold.elapsed.as_secs_f64(),
+                format!("{:?}", cold.status),
+                cold.greedy_makespan,
+                best,
+                proven
+            );
+            continue;
+        }
         let changed = Problem::new(with_new_task(&problem.instance)).expect("still valid");
         let changed_cold = solve(&changed, &options, |_| {}).expect("solvable");
         let warm_options = Options {

@@ -1,8 +1,10 @@
 //! Lower bounds on the makespan of every completion of a partial schedule
 //! (whose remaining subtasks start no earlier than its latest start):
-//! - critical path: through `after` and task precedences, with minimum
-//!   durations over the strategies not yet chosen and the earliest any
-//!   capable robot can reach each subtask;
+//! - critical path: through `after` (with the travel between two subtasks
+//!   that share a robot) and task precedences, with minimum durations over
+//!   the strategies not yet chosen and the earliest any capable robot can
+//!   reach each subtask; an excluded pair adds one task's shortest critical
+//!   path after the other's earliest finish, in the better order;
 //! - workload: per skill, the remaining work (duration plus the shortest
 //!   travel into the subtask) spread as evenly as possible over the robots
 //!   with that skill, from when each is free.
@@ -24,6 +26,11 @@ pub struct Bounds {
     robots: usize,
     /// Robots with each skill.
     skill_robots: Vec<Vec<usize>>,
+    /// `gap[j]`: per `after` edge of j (same order), the least travel between
+    /// the two when they share a robot, else 0.
+    gap: Vec<Vec<f64>>,
+    /// Least critical path of each task over its strategies.
+    task_length: Vec<f64>,
 }
 
 impl Bounds {
@@ -47,7 +54,52 @@ impl Bounds {
         let skill_robots = (0..problem.skills.len())
             .map(|s| (0..nr).filter(|&r| problem.robot_skills[r][s]).collect())
             .collect();
-        Bounds { min_in, robots: nr, skill_robots }
+        let gap: Vec<Vec<f64>> = problem
+            .subtasks
+            .iter()
+            .enumerate()
+            .map(|(j, sub)| {
+                sub.after
+                    .iter()
+                    .map(|&a| {
+                        if problem.subtasks[a].group != sub.group {
+                            return 0.0;
+                        }
+                        sub.capable
+                            .iter()
+                            .map(|&r| problem.travel_time(r, Some(a), j))
+                            .fold(f64::INFINITY, f64::min)
+                    })
+                    .map(|g| if g.is_finite() { g } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let task_length = problem
+            .tasks
+            .iter()
+            .map(|task| {
+                task.strategies
+                    .clone()
+                    .map(|s| {
+                        let mut finish = vec![0.0f64; problem.subtasks.len()];
+                        let mut length = 0.0f64;
+                        for &j in &problem.strategies[s].topological {
+                            let sub = &problem.subtasks[j];
+                            let start = sub
+                                .after
+                                .iter()
+                                .zip(&gap[j])
+                                .map(|(&a, g)| finish[a] + g)
+                                .fold(0.0, f64::max);
+                            finish[j] = start + sub.duration;
+                            length = length.max(finish[j]);
+                        }
+                        length
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        Bounds { min_in, robots: nr, skill_robots, gap, task_length }
     }
 
     /// The least time robot-side work subtask `j` costs any capable robot.
@@ -124,8 +176,8 @@ impl Bounds {
                         continue;
                     }
                     let mut start = release.max(reach(j));
-                    for &a in &problem.subtasks[j].after {
-                        start = start.max(finish[a]);
+                    for (&a, g) in problem.subtasks[j].after.iter().zip(&self.gap[j]) {
+                        start = start.max(finish[a] + g);
                     }
                     finish[j] = start + problem.subtasks[j].duration;
                     end = end.max(finish[j]);
@@ -137,6 +189,19 @@ impl Bounds {
             }
             eft[t] = best;
             bound = bound.max(best);
+        }
+        // Excluded pairs run one after the other: the second task's shortest
+        // critical path follows the first's earliest finish.
+        for &(a, b) in &problem.exclusions {
+            let after_a = eft[a] + self.task_length[b];
+            let after_b = eft[b] + self.task_length[a];
+            let pair = match (partial.strategy[a].is_some(), partial.strategy[b].is_some()) {
+                (false, false) => after_a.min(after_b),
+                (true, false) => after_a,
+                (false, true) => after_b,
+                (true, true) => 0.0,
+            };
+            bound = bound.max(pair);
         }
         bound
     }

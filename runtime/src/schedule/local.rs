@@ -1,7 +1,10 @@
 //! Local and large-neighbourhood search over genomes: move a subtask ahead
-//! of another in the priority order, swap two, switch a task's strategy,
-//! pin a subtask to a robot, or destroy a few tasks' order and strategies and
-//! let the list scheduler repair them. Late acceptance: a move is kept when
+//! of another in the priority order, swap two (or a subtask and its
+//! neighbour in that order), switch a task's strategy, pin a subtask to a
+//! robot, or destroy a task's (or a few tasks') order and strategies and let
+//! the list scheduler repair them. Half the subtasks moved are drawn from
+//! the robot that finishes last. Ties in makespan are broken by the robots'
+//! mean finishing time. Late acceptance: a move is kept when
 //! it is no worse than the current makespan or than the current makespan of
 //! a fixed number of moves ago; after a long stall the search restarts from
 //! the best genome.
@@ -18,7 +21,9 @@ pub struct Improver<'a> {
     problem: &'a Problem,
     rng: Rng,
     current: Genome,
-    current_makespan: f64,
+    current_score: f64,
+    /// The subtasks of the robot that finishes last in the current plan.
+    critical: Vec<usize>,
     pub best: Genome,
     pub best_partial: Partial,
     stall: usize,
@@ -33,7 +38,7 @@ pub struct Improver<'a> {
 impl<'a> Improver<'a> {
     pub fn new(problem: &'a Problem, start: Genome, seed: u64) -> Improver<'a> {
         let partial = decode(problem, &start);
-        let current_makespan = makespan(&partial);
+        let current_score = score(&partial);
         let mut locked = vec![false; problem.tasks.len()];
         for fixed in &problem.fixed {
             locked[problem.subtasks[fixed.subtask].task] = true;
@@ -44,12 +49,13 @@ impl<'a> Improver<'a> {
         Improver {
             problem,
             rng: Rng::new(seed),
-            current_makespan,
+            current_score,
+            critical: critical(&partial),
             current: start.clone(),
             best: start,
             best_partial: partial,
             stall: 0,
-            history: vec![current_makespan; 400],
+            history: vec![current_score; 400],
             moves: 0,
             locked,
             multi,
@@ -68,7 +74,7 @@ impl<'a> Improver<'a> {
     pub fn offer(&mut self, genome: Genome) {
         let partial = decode(self.problem, &genome);
         if makespan(&partial) < self.best_makespan() - 1e-9 {
-            self.current_makespan = makespan(&partial);
+            self.current_score = score(&partial);
             self.current = genome.clone();
             self.best = genome;
             self.best_partial = partial;
@@ -80,21 +86,22 @@ impl<'a> Improver<'a> {
         let mut genome = self.current.clone();
         self.mutate(&mut genome);
         let partial = decode(self.problem, &genome);
-        let m = makespan(&partial);
+        let m = score(&partial);
         let mut improved = false;
         let slot = self.moves % self.history.len();
         self.moves += 1;
-        if m <= self.current_makespan + 1e-9 || m <= self.history[slot] + 1e-9 {
+        if m <= self.current_score + 1e-9 || m <= self.history[slot] + 1e-9 {
             self.current = genome;
-            self.current_makespan = m;
-            if m < self.best_makespan() - 1e-9 {
+            self.current_score = m;
+            self.critical = critical(&partial);
+            if makespan(&partial) < self.best_makespan() - 1e-9 {
                 self.best = self.current.clone();
                 self.best_partial = partial;
                 self.stall = 0;
                 improved = true;
             }
         }
-        self.history[slot] = self.current_makespan;
+        self.history[slot] = self.current_score;
         self.stall += 1;
         if self.stall > 20_000 {
             self.stall = 0;
@@ -102,15 +109,19 @@ impl<'a> Improver<'a> {
             let tasks = 2 + self.rng.below(3);
             let mut genome = self.current.clone();
             self.destroy(&mut genome, tasks);
-            self.current_makespan = makespan(&decode(self.problem, &genome));
+            self.current_score = score(&decode(self.problem, &genome));
             self.current = genome;
-            let best = self.best_makespan();
+            let best = score(&self.best_partial);
             self.history.iter_mut().for_each(|h| *h = best);
         }
         improved
     }
 
+    /// A subtask of the current plan, half the time one of the critical robot's.
     fn chosen_subtask(&mut self, genome: &Genome) -> usize {
+        if !self.critical.is_empty() && self.rng.below(2) == 0 {
+            return self.critical[self.rng.below(self.critical.len())];
+        }
         let t = self.rng.below(self.problem.tasks.len());
         let range = self.problem.strategies[genome.choice[t]].subtasks.clone();
         range.start + self.rng.below(range.len())
@@ -124,9 +135,31 @@ impl<'a> Improver<'a> {
                 let (j, k) = (self.chosen_subtask(genome), self.chosen_subtask(genome));
                 genome.priority[j] = genome.priority[k] - 1e-7 * (1.0 + genome.priority[k].abs());
             }
-            3 | 4 => {
+            3 => {
                 let (j, k) = (self.chosen_subtask(genome), self.chosen_subtask(genome));
                 genome.priority.swap(j, k);
+            }
+            4 => {
+                // Swap j with its neighbour in the order of chosen subtasks.
+                let j = self.chosen_subtask(genome);
+                let earlier = self.rng.below(2) == 0;
+                let mut neighbour: Option<usize> = None;
+                for &s in &genome.choice {
+                    for k in problem.strategies[s].subtasks.clone() {
+                        let (pk, pj) = (genome.priority[k], genome.priority[j]);
+                        let on_side = if earlier { pk < pj } else { pk > pj };
+                        let closer = neighbour.is_none_or(|n| {
+                            let pn = genome.priority[n];
+                            if earlier { pk > pn } else { pk < pn }
+                        });
+                        if k != j && on_side && closer {
+                            neighbour = Some(k);
+                        }
+                    }
+                }
+                if let Some(k) = neighbour {
+                    genome.priority.swap(j, k);
+                }
             }
             5 if !self.multi.is_empty() => {
                 let t = self.multi[self.rng.below(self.multi.len())];
@@ -142,6 +175,11 @@ impl<'a> Improver<'a> {
                     genome.robot[k] = r;
                 }
             }
+            8 => {
+                let j = self.chosen_subtask(genome);
+                let t = problem.subtasks[j].task;
+                self.destroy_task(genome, t);
+            }
             _ => {
                 let tasks = 1 + self.rng.below(2);
                 self.destroy(genome, tasks);
@@ -152,12 +190,20 @@ impl<'a> Improver<'a> {
     /// Forgets the order, robots and (unless locked) strategies of a few tasks.
     fn destroy(&mut self, genome: &mut Genome, tasks: usize) {
         let problem = self.problem;
+        for _ in 0..tasks {
+            let t = self.rng.below(problem.tasks.len());
+            self.destroy_task(genome, t);
+        }
+    }
+
+    /// Forgets one task's order, robots and (unless locked) strategy.
+    fn destroy_task(&mut self, genome: &mut Genome, t: usize) {
+        let problem = self.problem;
         let (lo, hi) = genome
             .priority
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
-        for _ in 0..tasks {
-            let t = self.rng.below(problem.tasks.len());
+        {
             if !self.locked[t] {
                 let range = problem.tasks[t].strategies.clone();
                 genome.choice[t] = range.start + self.rng.below(range.len());
@@ -173,6 +219,22 @@ impl<'a> Improver<'a> {
         }
     }
 }
+
+/// The plan of the robot that finishes last.
+fn critical(partial: &Partial) -> Vec<usize> {
+    let last = (0..partial.robot_free.len())
+        .max_by(|&a, &b| partial.robot_free[a].total_cmp(&partial.robot_free[b]));
+    last.map(|r| partial.robot_plan[r].clone()).unwrap_or_default()
+}
+
+/// What the local search minimises: the makespan, with ties broken towards
+/// schedules whose robots are free earlier on average (room to improve).
+fn score(partial: &Partial) -> f64 {
+    let robots = partial.robot_free.len().max(1) as f64;
+    makespan(partial) + SECONDARY * partial.robot_free.iter().sum::<f64>() / robots
+}
+
+const SECONDARY: f64 = 0.02;
 
 /// The makespan of a decoded genome, infinite if it did not complete.
 pub fn makespan(partial: &Partial) -> f64 {

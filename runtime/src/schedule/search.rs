@@ -50,6 +50,8 @@ pub struct Progress {
     pub makespan: f64,
     pub bound: f64,
     pub nodes: u64,
+    /// Local-search moves tried.
+    pub moves: u64,
     pub elapsed: Duration,
     pub phase: &'static str,
 }
@@ -62,6 +64,7 @@ pub struct Outcome {
     pub bound: f64,
     pub status: Status,
     pub nodes: u64,
+    pub moves: u64,
     pub elapsed: Duration,
     /// The best of the priority rules alone.
     pub greedy_makespan: f64,
@@ -121,6 +124,7 @@ struct Solver<'a, F: FnMut(&Progress)> {
     found_after: Duration,
     bound: f64,
     nodes: u64,
+    moves: u64,
     progress: F,
     last_report: Instant,
 }
@@ -154,6 +158,7 @@ impl<F: FnMut(&Progress)> Solver<'_, F> {
                 makespan: self.best_makespan(),
                 bound: self.bound,
                 nodes: self.nodes,
+                moves: self.moves,
                 elapsed: self.started.elapsed(),
                 phase,
             };
@@ -265,6 +270,7 @@ pub fn solve(
         best,
         bound,
         nodes: 0,
+        moves: 0,
         progress,
         last_report: started,
     };
@@ -286,6 +292,7 @@ pub fn solve(
         round += 1;
         let moves = 4000 * round.min(16);
         for i in 0..moves {
+            solver.moves += 1;
             if improver.step() {
                 let partial = improver.best_partial.clone();
                 solver.offer(&partial, "local search");
@@ -331,6 +338,7 @@ pub fn solve(
         bound: solver.bound,
         status,
         nodes: solver.nodes,
+        moves: solver.moves,
         elapsed: solver.started.elapsed(),
         greedy_makespan,
         found_after: solver.found_after,
