@@ -492,3 +492,59 @@ fn the_same_seed_gives_the_same_plan() {
     file.solver = None;
     insta::assert_json_snapshot!("small_00_plan", file);
 }
+
+#[test]
+fn a_robot_failure_is_replanned_from_the_previous_plan() {
+    let problem = load(&bench_dir().join("instances/small_00.json"));
+    let (first, _) = solved(&problem, 5.0);
+    // Drop the first robot whose loss leaves every skill covered.
+    let replanned = (0..problem.robots.len()).find_map(|r| {
+        let mut instance = problem.instance.clone();
+        instance.robots.remove(r);
+        Problem::new(instance).ok()
+    });
+    let after = replanned.expect("some robot can fail");
+    let warm = Options { warm_start: Some((problem.clone(), first.plan.clone())), ..options(1.0) };
+    let outcome = solve(&after, &warm, |_| {}).unwrap();
+    assert!(outcome.plan.makespan >= first.plan.makespan - 1e-6, "fewer robots cannot be faster");
+    let file = SolutionFile::new(&after, &outcome.plan, outcome.bound, outcome.status, 0.0);
+    assert_valid(&after, &file);
+}
+
+#[test]
+fn travel_follows_the_occupancy_grid() {
+    use dexter_runtime::schedule::travel::Grid;
+    let problem = load(&bench_dir().join("tiny/tiny_00.json"));
+    // 20 x 20 m in 1 m cells, with a wall at x = 7 from y = 0 to y = 18.
+    let mut blocked = vec![false; 400];
+    for row in 0..18 {
+        blocked[row * 20 + 7] = true;
+    }
+    let grid = Grid { origin: [0.0, 0.0], cell: 1.0, width: 20, height: 20, blocked: blocked.clone() };
+    let walled = problem.clone().with_grid(&grid).unwrap();
+    let open = problem.clone().with_grid(&Grid { blocked: vec![false; 400], ..grid.clone() }).unwrap();
+    for r in 0..problem.robots.len() {
+        for j in 0..problem.subtasks.len() {
+            let straight = problem.travel_time(r, None, j);
+            assert!(open.travel_time(r, None, j) >= straight - 1e-9);
+            assert!(walled.travel_time(r, None, j) >= open.travel_time(r, None, j) - 1e-9);
+        }
+    }
+    // Robot 0 starts at x = 1.3; a subtask right of the wall needs the detour.
+    let right = (0..problem.subtasks.len()).find(|&j| problem.subtasks[j].location[0] > 10.0).unwrap();
+    assert!(walled.travel_time(0, None, right) > problem.travel_time(0, None, right) + 1.0);
+    let (outcome, file) = solved(&walled, 5.0);
+    assert!(outcome.plan.makespan >= solved(&problem, 5.0).0.plan.makespan - 1e-6);
+    assert_valid(&walled, &file);
+    // A subtask walled in is an error naming it; so is a grid of the wrong size.
+    let cell =
+        (problem.subtasks[right].location[1] as usize) * 20 + problem.subtasks[right].location[0] as usize;
+    let mut closed = vec![false; 400];
+    for d in [1usize, 19, 20, 21] {
+        closed[cell + d] = true;
+        closed[cell - d] = true;
+    }
+    let e = problem.clone().with_grid(&Grid { blocked: closed, ..grid.clone() }).unwrap_err();
+    assert!(matches!(e, InstanceError::Unreachable { .. }), "{e}");
+    assert!(problem.with_grid(&Grid { blocked: vec![false; 3], ..grid }).is_err());
+}

@@ -8,7 +8,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use super::travel::Travel;
+use super::travel::{Grid, Travel};
 
 /// A point `[x, y]` in metres.
 pub type Point = [f64; 2];
@@ -149,6 +149,11 @@ pub enum InstanceError {
     Fixed(String),
     /// The rules cannot all hold together.
     NoSchedule(String),
+    /// On the occupancy grid, no path leads to this subtask from somewhere a robot may be.
+    Unreachable {
+        subtask: String,
+    },
+    BadGrid(String),
 }
 
 impl fmt::Display for InstanceError {
@@ -190,6 +195,13 @@ impl fmt::Display for InstanceError {
             SelfExclusion { task } => write!(f, "task {task} is excluded from itself"),
             Fixed(m) => write!(f, "fixed subtasks: {m}"),
             NoSchedule(m) => write!(f, "no schedule exists: {m}"),
+            Unreachable { subtask } => {
+                write!(
+                    f,
+                    "subtask `{subtask}` cannot be reached on the occupancy grid from every robot and subtask"
+                )
+            }
+            BadGrid(m) => write!(f, "occupancy grid: {m}"),
         }
     }
 }
@@ -590,6 +602,27 @@ impl Problem {
         sorted.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.subtask.cmp(&b.subtask)));
         self.fixed = sorted;
         self.now = now;
+        Ok(self)
+    }
+
+    /// Travel on the world's occupancy grid instead of straight lines.
+    pub fn with_grid(mut self, grid: &Grid) -> Result<Problem, InstanceError> {
+        let cells = grid.width.checked_mul(grid.height);
+        if grid.width == 0 || grid.height == 0 || cells != Some(grid.blocked.len()) {
+            return Err(InstanceError::BadGrid(format!(
+                "{} x {} cells but {} occupancy values",
+                grid.width,
+                grid.height,
+                grid.blocked.len()
+            )));
+        }
+        if !(grid.cell.is_finite() && grid.cell > 0.0 && grid.origin.iter().all(|v| v.is_finite())) {
+            return Err(InstanceError::BadGrid(
+                "the cell size must be positive and the origin finite".into(),
+            ));
+        }
+        self.travel = Travel::on_grid(&self.robots, &self.subtasks, grid)
+            .map_err(|j| InstanceError::Unreachable { subtask: self.subtasks[j].id.clone() })?;
         Ok(self)
     }
 
