@@ -144,7 +144,7 @@ fn main() {
         let warm = solve(&changed, &warm_options, |_| {}).expect("solvable");
         let cold_time = changed_cold.elapsed.as_secs_f64();
         println!(
-            "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6.3}",
+            "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6}",
             name,
             cold.plan.makespan,
             cold.bound,
@@ -158,7 +158,12 @@ fn main() {
             cold_time,
             warm.plan.makespan,
             warm.elapsed.as_secs_f64(),
-            warm.elapsed.as_secs_f64() / cold_time.max(1e-9),
+            // Below 10 ms the ratio says more about timer noise than the search.
+            if cold_time >= 0.01 {
+                format!("{:.3}", warm.elapsed.as_secs_f64() / cold_time)
+            } else {
+                "-".into()
+            },
         );
     }
 }

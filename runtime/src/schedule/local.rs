@@ -3,7 +3,7 @@
 //! neighbour in that order), switch a task's strategy, pin a subtask to a
 //! robot, or destroy a task's (or a few tasks') order and strategies and let
 //! the list scheduler repair them. Half the subtasks moved are drawn from
-//! the robot that finishes last. Ties in makespan are broken by the robots'
+//! the critical chain (what made the last subtask end when it does). Ties in makespan are broken by the robots'
 //! mean finishing time. Late acceptance: a move is kept when
 //! it is no worse than the current makespan or than the current makespan of
 //! a fixed number of moves ago; after a long stall the search restarts from
@@ -50,7 +50,7 @@ impl<'a> Improver<'a> {
             problem,
             rng: Rng::new(seed),
             current_score,
-            critical: critical(&partial),
+            critical: critical(problem, &partial),
             current: start.clone(),
             best: start,
             best_partial: partial,
@@ -81,6 +81,18 @@ impl<'a> Improver<'a> {
         }
     }
 
+    /// Starts again from `genome`, which becomes this search's best.
+    pub fn restart_from(&mut self, genome: Genome) {
+        let partial = decode(self.problem, &genome);
+        self.current_score = score(&partial);
+        self.critical = critical(self.problem, &partial);
+        self.history.iter_mut().for_each(|h| *h = self.current_score);
+        self.current = genome.clone();
+        self.best = genome;
+        self.best_partial = partial;
+        self.stall = 0;
+    }
+
     /// One move; true when it improved the best makespan.
     pub fn step(&mut self) -> bool {
         let mut genome = self.current.clone();
@@ -93,7 +105,7 @@ impl<'a> Improver<'a> {
         if m <= self.current_score + 1e-9 || m <= self.history[slot] + 1e-9 {
             self.current = genome;
             self.current_score = m;
-            self.critical = critical(&partial);
+            self.critical = critical(self.problem, &partial);
             if makespan(&partial) < self.best_makespan() - 1e-9 {
                 self.best = self.current.clone();
                 self.best_partial = partial;
@@ -220,11 +232,50 @@ impl<'a> Improver<'a> {
     }
 }
 
-/// The plan of the robot that finishes last.
-fn critical(partial: &Partial) -> Vec<usize> {
-    let last = (0..partial.robot_free.len())
-        .max_by(|&a, &b| partial.robot_free[a].total_cmp(&partial.robot_free[b]));
-    last.map(|r| partial.robot_plan[r].clone()).unwrap_or_default()
+/// The critical chain of a plan: from the subtask that ends last, back
+/// through whatever made each one wait (the robot's previous subtask and the
+/// way from it, an `after` dependency, a preceding or excluded task), plus
+/// the rest of the last robot's plan.
+fn critical(problem: &Problem, partial: &Partial) -> Vec<usize> {
+    const TIGHT: f64 = 1e-6;
+    let end = |j: usize| partial.start[j] + problem.subtasks[j].duration;
+    let placed = || (0..problem.subtasks.len()).filter(|&j| partial.is_placed(j));
+    let Some(mut j) = placed().max_by(|&a, &b| end(a).total_cmp(&end(b)).then(b.cmp(&a))) else {
+        return Vec::new();
+    };
+    let mut chain = partial.robot_plan[partial.robot_of[j]].clone();
+    for _ in 0..problem.subtasks.len() {
+        chain.push(j);
+        let start = partial.start[j];
+        let r = partial.robot_of[j];
+        let plan = &partial.robot_plan[r];
+        let at = plan.iter().position(|&k| k == j).unwrap_or(0);
+        let sub = &problem.subtasks[j];
+        let by_robot = (at > 0)
+            .then(|| plan[at - 1])
+            .filter(|&p| end(p) + problem.travel_time(r, Some(p), j) >= start - TIGHT);
+        let by_after = sub.after.iter().copied().find(|&a| end(a) >= start - TIGHT);
+        let task = &problem.tasks[sub.task];
+        let by_task = task
+            .start_after_end
+            .iter()
+            .chain(&task.excluded)
+            .flat_map(|&t| placed().filter(move |&k| problem.subtasks[k].task == t))
+            .find(|&k| end(k) >= start - TIGHT && end(k) <= start + TIGHT)
+            .or_else(|| {
+                task.start_after_start
+                    .iter()
+                    .flat_map(|&t| placed().filter(move |&k| problem.subtasks[k].task == t))
+                    .find(|&k| (partial.start[k] - start).abs() <= TIGHT)
+            });
+        match by_robot.or(by_after).or(by_task) {
+            Some(next) if next != j => j = next,
+            _ => break,
+        }
+    }
+    chain.sort_unstable();
+    chain.dedup();
+    chain
 }
 
 /// What the local search minimises: the makespan, with ties broken towards

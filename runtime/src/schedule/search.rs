@@ -275,11 +275,19 @@ pub fn solve(
         last_report: started,
     };
     solver.report("greedy", true);
-    let mut improver = Improver::new(problem, best_genome, options.seed);
+    // A few local searches side by side, from the same start with their own
+    // seeds; after each round the worst restarts from the best one's plan.
+    // A warm start is already good: one search refines it fastest.
+    let population = if options.warm_start.is_some() { 1 } else { 4 };
+    let mut improvers: Vec<Improver> = (0..population)
+        .map(|k| {
+            Improver::new(problem, best_genome.clone(), options.seed.wrapping_mul(31).wrapping_add(k as u64))
+        })
+        .collect();
     let mut rng = Rng::new(options.seed.wrapping_add(1));
     let tail = tails(problem);
     for _ in 0..8 {
-        improver.offer(random_genome(problem, &mut rng, &tail));
+        improvers[0].offer(random_genome(problem, &mut rng, &tail));
     }
     let mut open = Some(BinaryHeap::from([Node { bound: solver.bound, partial: root }]));
     // Work is split in rounds counted in decodes and bound evaluations (not
@@ -293,6 +301,7 @@ pub fn solve(
         let moves = 4000 * round.min(16);
         for i in 0..moves {
             solver.moves += 1;
+            let improver = &mut improvers[i as usize % population];
             if improver.step() {
                 let partial = improver.best_partial.clone();
                 solver.offer(&partial, "local search");
@@ -302,6 +311,16 @@ pub fn solve(
             }
             if i % 256 == 0 && solver.out_of_time() {
                 break;
+            }
+        }
+        if population > 1 {
+            let by_best = |a: &&Improver, b: &&Improver| a.best_makespan().total_cmp(&b.best_makespan());
+            let leader =
+                improvers.iter().enumerate().min_by(|a, b| by_best(&a.1, &b.1)).map_or(0, |(k, _)| k);
+            let worst = improvers.iter().enumerate().max_by(|a, b| by_best(&a.1, &b.1)).map_or(0, |(k, _)| k);
+            if leader != worst {
+                let genome = improvers[leader].best.clone();
+                improvers[worst].restart_from(genome);
             }
         }
         if solver.done() || solver.out_of_time() {
@@ -317,7 +336,7 @@ pub fn solve(
         }
         if solver.best_makespan() < incumbent - EPS {
             let found = solver.best.clone();
-            improver.offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &found)));
+            improvers[0].offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &found)));
             flat_slices = 0;
         } else if solver.bound <= bound + EPS {
             flat_slices += 1;
