@@ -6,7 +6,6 @@
 
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
-use super::solution::Plan;
 
 /// SplitMix64: small, fast, and the same sequence for the same seed everywhere.
 #[derive(Clone, Debug)]
@@ -169,17 +168,4 @@ pub fn random_genome(problem: &Problem, rng: &mut Rng, tail: &[f64]) -> Genome {
     let scale = tail.iter().fold(1.0f64, |a, &b| a.max(b));
     let priority = tail.iter().map(|&t| -t + rng.unit() * scale * 0.5).collect();
     Genome { choice, priority, robot: vec![NONE; problem.subtasks.len()] }
-}
-
-/// The best plan of the priority rules (the baseline the benchmark reports).
-pub fn greedy(problem: &Problem) -> Plan {
-    let mut best: Option<Partial> = None;
-    for genome in rule_genomes(problem) {
-        let partial = decode(problem, &genome);
-        if best.as_ref().is_none_or(|b| partial.makespan < b.makespan) {
-            best = Some(partial);
-        }
-    }
-    let best = best.unwrap_or_else(|| Partial::new(problem));
-    Plan::from_partial(problem, &best)
 }

@@ -626,11 +626,6 @@ impl Problem {
         Ok(self)
     }
 
-    /// The subtask with this id, if any.
-    pub fn subtask_by_id(&self, id: &str) -> Option<usize> {
-        self.subtasks.iter().position(|s| s.id == id)
-    }
-
     /// The shortest time robot `r` needs from `from` (a subtask, or its start
     /// when `None`) to subtask `to`.
     pub fn travel_time(&self, r: usize, from: Option<usize>, to: usize) -> f64 {

@@ -29,11 +29,6 @@ impl Plan {
             .collect();
         Plan { strategies, robots, makespan: partial.makespan }
     }
-
-    /// The global strategy index chosen for each task.
-    pub fn global_strategies(&self, problem: &Problem) -> Vec<usize> {
-        self.strategies.iter().enumerate().map(|(t, &s)| problem.tasks[t].strategies.start + s).collect()
-    }
 }
 
 /// How far the search got.
