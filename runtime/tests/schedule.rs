@@ -548,3 +548,24 @@ fn travel_follows_the_occupancy_grid() {
     assert!(matches!(e, InstanceError::Unreachable { .. }), "{e}");
     assert!(problem.with_grid(&Grid { blocked: vec![false; 3], ..grid }).is_err());
 }
+
+#[test]
+fn fixed_subtasks_that_break_a_rule_are_errors() {
+    // tiny_01: task 2 precedes tasks 0 and 1 (start-start); tasks 0 and 1 exclude each other.
+    let problem = load(&bench_dir().join("tiny/tiny_01.json"));
+    let id = |name: &str| problem.subtasks.iter().position(|s| s.id == name).unwrap();
+    let on = |j: usize| problem.subtasks[j].capable[0];
+    // Task 0 started, its predecessor task 2 not.
+    let first = id("t0.s0.k0");
+    let e = problem.clone().with_fixed(vec![Fixed { subtask: first, robot: on(first), start: 1.0 }], 2.0);
+    assert!(matches!(e, Err(InstanceError::Fixed(ref m)) if m.contains("precedence")), "{e:?}");
+    // Tasks 0 and 1 both under way.
+    let (a, b, c) = (id("t2.s0.k0"), id("t0.s0.k0"), id("t1.s1.k0"));
+    let fixed = vec![
+        Fixed { subtask: a, robot: on(a), start: 0.0 },
+        Fixed { subtask: b, robot: on(b), start: 1.0 },
+        Fixed { subtask: c, robot: on(c), start: 1.0 },
+    ];
+    let e = problem.clone().with_fixed(fixed, 2.0);
+    assert!(matches!(e, Err(InstanceError::Fixed(ref m)) if m.contains("exclude")), "{e:?}");
+}

@@ -581,17 +581,51 @@ impl Problem {
                 )));
             }
         }
-        for &(a, b) in &self.exclusions {
-            let window = |t: usize| {
-                let mut w = (f64::INFINITY, f64::NEG_INFINITY);
-                for f in fixed.iter().filter(|f| self.subtasks[f.subtask].task == t) {
-                    w.0 = w.0.min(f.start);
-                    w.1 = w.1.max(f.start + self.subtasks[f.subtask].duration);
-                }
-                w
+        let window = |t: usize| {
+            let mut w = (f64::INFINITY, f64::NEG_INFINITY);
+            for f in fixed.iter().filter(|f| self.subtasks[f.subtask].task == t) {
+                w.0 = w.0.min(f.start);
+                w.1 = w.1.max(f.start + self.subtasks[f.subtask].duration);
+            }
+            w
+        };
+        let complete = |t: usize| {
+            strategy_of_task.get(&t).is_some_and(|&s| {
+                self.strategies[s].subtasks.clone().all(|j| fixed.iter().any(|f| f.subtask == j))
+            })
+        };
+        for &(before, after, kind) in &self.precedences {
+            let (wb, wa) = (window(before), window(after));
+            if !wa.0.is_finite() {
+                continue;
+            }
+            let holds = match kind {
+                PrecedenceKind::StartStart => wb.0 <= wa.0 + 1e-9,
+                PrecedenceKind::EndStart => complete(before) && wb.1 <= wa.0 + 1e-9,
             };
+            if !holds {
+                return Err(F(format!(
+                    "task `{}` has started, but the precedence after task `{}` does not hold",
+                    self.tasks[after].id, self.tasks[before].id
+                )));
+            }
+        }
+        for &(a, b) in &self.exclusions {
             let (wa, wb) = (window(a), window(b));
-            if wa.0.is_finite() && wb.0.is_finite() && wa.0 < wb.1 - 1e-9 && wb.0 < wa.1 - 1e-9 {
+            if wa.0.is_finite() && wb.0.is_finite() && !complete(a) && !complete(b) {
+                return Err(F(format!(
+                    "tasks `{}` and `{}` exclude each other, but both have started and neither is done",
+                    self.tasks[a].id, self.tasks[b].id
+                )));
+            }
+            // One done and one under way: the second must have begun after the first ended.
+            let overlap = wa.0 < wb.1 - 1e-9 && wb.0 < wa.1 - 1e-9;
+            let late = match (complete(a), complete(b)) {
+                (true, false) => wb.0 < wa.1 - 1e-9,
+                (false, true) => wa.0 < wb.1 - 1e-9,
+                _ => false,
+            };
+            if wa.0.is_finite() && wb.0.is_finite() && (overlap || late) {
                 return Err(F(format!(
                     "tasks `{}` and `{}` exclude each other but their fixed subtasks overlap",
                     self.tasks[a].id, self.tasks[b].id
