@@ -4,6 +4,9 @@
 //! start it first. Priority rules for the first genomes, and the seeded
 //! random numbers every heuristic uses.
 
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
 
@@ -47,17 +50,45 @@ pub struct Genome {
 }
 
 /// Decodes a genome. Tasks keep their fixed strategy when they have one.
+///
+/// The ready subtasks wait in a heap by priority; one whose task is held
+/// back by another task (a predecessor not started or not done, an excluded
+/// task under way) is parked with that task and comes back when it places a
+/// subtask. So each step costs a heap operation, not a scan of all tasks,
+/// and the choice is the same: the ready subtask of least priority (then
+/// index).
 pub fn decode(problem: &Problem, genome: &Genome) -> Partial {
     let mut partial = Partial::new(problem);
-    loop {
-        let mut best: Option<(f64, usize, f64)> = None;
-        partial.for_each_candidate(problem, Some(&genome.choice), |j, release| {
-            let key = genome.priority[j];
-            if best.is_none_or(|(k, b, _)| key < k || (key == k && j < b)) {
-                best = Some((key, j, release));
+    let mut heap: BinaryHeap<Ready> = BinaryHeap::new();
+    let mut parked: Vec<Vec<usize>> = vec![Vec::new(); problem.tasks.len()];
+    let push_ready = |heap: &mut BinaryHeap<Ready>, partial: &Partial, j: usize| {
+        let waiting = problem.subtasks[j].after.iter().any(|&a| !partial.is_placed(a));
+        if !partial.is_placed(j) && !waiting {
+            heap.push(Ready { priority: genome.priority[j], subtask: j });
+        }
+    };
+    for t in 0..problem.tasks.len() {
+        let s = partial.strategy[t].unwrap_or(genome.choice[t]);
+        for j in problem.strategies[s].subtasks.clone() {
+            push_ready(&mut heap, &partial, j);
+        }
+    }
+    while let Some(Ready { subtask: j, .. }) = heap.pop() {
+        if partial.is_placed(j) {
+            continue;
+        }
+        let t = problem.subtasks[j].task;
+        let release = match partial.task_release_or_blocker(problem, t) {
+            Ok(release) => release,
+            Err(blocker) => {
+                parked[blocker].push(j);
+                continue;
             }
-        });
-        let Some((_, j, release)) = best else { break };
+        };
+        let release = problem.subtasks[j]
+            .after
+            .iter()
+            .fold(release, |r, &a| r.max(partial.start[a] + problem.subtasks[a].duration));
         let robots = partial.robots_for(problem, j);
         let preferred = genome.robot[j];
         let mut chosen = (f64::INFINITY, NONE, 0);
@@ -72,8 +103,37 @@ pub fn decode(problem: &Problem, genome: &Genome) -> Partial {
             }
         }
         partial.insert(problem, j, chosen.1, chosen.2, chosen.0);
+        for &k in &problem.subtasks[j].successors {
+            push_ready(&mut heap, &partial, k);
+        }
+        for k in std::mem::take(&mut parked[t]) {
+            heap.push(Ready { priority: genome.priority[k], subtask: k });
+        }
     }
     partial
+}
+
+/// A ready subtask in the decoder's heap: least priority, then least index, first.
+struct Ready {
+    priority: f64,
+    subtask: usize,
+}
+
+impl PartialEq for Ready {
+    fn eq(&self, other: &Ready) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Ready {}
+impl PartialOrd for Ready {
+    fn partial_cmp(&self, other: &Ready) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Ready {
+    fn cmp(&self, other: &Ready) -> Ordering {
+        other.priority.total_cmp(&self.priority).then(other.subtask.cmp(&self.subtask))
+    }
 }
 
 /// Static facts the priority rules use: the longest chain of durations from

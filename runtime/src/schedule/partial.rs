@@ -90,15 +90,23 @@ impl Partial {
     /// The earliest start the task-level rules allow for a new subtask of
     /// task `t`, or `None` while a rule forbids any.
     pub fn task_release(&self, problem: &Problem, t: usize) -> Option<f64> {
+        self.task_release_or_blocker(problem, t).ok()
+    }
+
+    /// Like [`Partial::task_release`], but says which task it waits for: the
+    /// answer can only change when that task places a subtask.
+    pub fn task_release_or_blocker(&self, problem: &Problem, t: usize) -> Result<f64, usize> {
         let task = &problem.tasks[t];
         let mut release = problem.now;
         for &p in &task.start_after_start {
-            self.strategy[p]?;
+            if self.strategy[p].is_none() {
+                return Err(p);
+            }
             release = release.max(self.task_start[p]);
         }
         for &p in &task.start_after_end {
             if !self.task_done(p) {
-                return None;
+                return Err(p);
             }
             release = release.max(self.task_end[p]);
         }
@@ -106,10 +114,10 @@ impl Partial {
             if self.task_done(x) {
                 release = release.max(self.task_end[x]);
             } else if self.strategy[x].is_some() {
-                return None;
+                return Err(x);
             }
         }
-        Some(release)
+        Ok(release)
     }
 
     /// Calls `each(j, release)` for every subtask that may be placed next,
