@@ -197,6 +197,12 @@ impl Partial {
         let mut free = problem.now;
         let mut last = None;
         for (position, &next) in plan.iter().enumerate() {
+            // A gap that closes before the release cannot hold it: skip the travel arithmetic.
+            if release + duration > self.start[next] + 1e-9 {
+                free = self.start[next] + problem.subtasks[next].duration;
+                last = Some(next);
+                continue;
+            }
             let start = release.max(free + problem.travel_time(r, last, j));
             let fits = start + duration + problem.travel_time(r, Some(j), next) <= self.start[next] + 1e-9;
             // Fixed subtasks are in the past: nothing goes before them.

@@ -28,7 +28,8 @@ pub struct Options {
     pub warm_start: Option<(Problem, Plan)>,
     /// Stop as soon as a plan this good is found.
     pub target: Option<f64>,
-    /// Most branch-and-bound nodes kept open at once (memory).
+    /// Most branch-and-bound nodes kept open at once; the solver lowers it
+    /// further so that the open nodes take about 256 MiB at most.
     pub max_open_nodes: usize,
 }
 
@@ -85,6 +86,19 @@ impl Outcome {
 
 const EPS: f64 = 1e-7;
 
+/// Memory the open list of branch-and-bound may take.
+const OPEN_LIST_BYTES: usize = 256 << 20;
+
+/// About what one open node takes: its partial schedule's vectors.
+fn node_bytes(problem: &Problem) -> usize {
+    let (n, t, r, g) =
+        (problem.subtasks.len(), problem.tasks.len(), problem.robots.len(), problem.groups.len());
+    // Per subtask start, robot and (once placed) its place in two sequences;
+    // per task strategy, window and count; per robot time, place and plan;
+    // plus a few dozen vector headers and allocator overhead.
+    32 * n + 8 * g + 48 * t + 64 * r + 1024
+}
+
 struct Node {
     bound: f64,
     partial: Partial,
@@ -125,6 +139,8 @@ struct Solver<'a, F: FnMut(&Progress)> {
     bound: f64,
     nodes: u64,
     moves: u64,
+    /// The open list's limit: the option, or what fits the memory budget.
+    max_open: usize,
     progress: F,
     last_report: Instant,
 }
@@ -180,7 +196,7 @@ impl<F: FnMut(&Progress)> Solver<'_, F> {
                 break;
             }
             self.bound = self.bound.max(node.bound);
-            if evaluated >= budget || self.out_of_time() || open.len() >= self.options.max_open_nodes {
+            if evaluated >= budget || self.out_of_time() || open.len() >= self.max_open {
                 open.push(node);
                 return Some(open);
             }
@@ -271,6 +287,7 @@ pub fn solve(
         bound,
         nodes: 0,
         moves: 0,
+        max_open: options.max_open_nodes.min(OPEN_LIST_BYTES / node_bytes(problem)),
         progress,
         last_report: started,
     };
@@ -330,7 +347,7 @@ pub fn solve(
         let (bound, incumbent) = (solver.bound, solver.best_makespan());
         let budget = (moves as f64 * tree_share).max(1000.0) as u64;
         open = solver.branch_and_bound(heap, budget);
-        if open.as_ref().is_some_and(|h| h.len() >= options.max_open_nodes) {
+        if open.as_ref().is_some_and(|h| h.len() >= solver.max_open) {
             // Full: its bound stays, the tree goes; local search from now on.
             open = None;
         }
