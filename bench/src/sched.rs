@@ -119,19 +119,20 @@ fn main() {
             eprintln!("  {} nodes, {} moves in {:.3} s", cold.nodes, cold.moves, cold.elapsed.as_secs_f64());
         }
         let (best, _, proven) = known.get(&name).cloned().unwrap_or((f64::NAN, f64::NAN, "?".into()));
+        let columns = format!(
+            "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4}",
+            name,
+            cold.plan.makespan,
+            cold.bound,
+            cold.gap() * 100.0,
+            cold.elapsed.as_secs_f64(),
+            format!("{:?}", cold.status),
+            cold.greedy_makespan,
+            best,
+            proven
+        );
         if cold_only {
-            println!(
-                "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4}",
-                name,
-                cold.plan.makespan,
-                cold.bound,
-                cold.gap() * 100.0,
-                cold.elapsed.as_secs_f64(),
-                format!("{:?}", cold.status),
-                cold.greedy_makespan,
-                best,
-                proven
-            );
+            println!("{columns}");
             continue;
         }
         let changed = Problem::new(with_new_task(&problem.instance)).expect("still valid");
@@ -144,16 +145,7 @@ fn main() {
         let warm = solve(&changed, &warm_options, |_| {}).expect("solvable");
         let cold_time = changed_cold.elapsed.as_secs_f64();
         println!(
-            "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6}",
-            name,
-            cold.plan.makespan,
-            cold.bound,
-            cold.gap() * 100.0,
-            cold.elapsed.as_secs_f64(),
-            format!("{:?}", cold.status),
-            cold.greedy_makespan,
-            best,
-            proven,
+            "{columns} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6}",
             changed_cold.plan.makespan,
             cold_time,
             warm.plan.makespan,
