@@ -58,9 +58,14 @@ fn schedule_then_validate_a_tiny_instance() {
     assert_eq!(check.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&check.stderr).contains("violation: makespan"));
 
-    // Without --out the document goes to stdout.
+    // Without --out the document goes to stdout; progress only when asked (stderr is a pipe here).
     let run = dexterc(&["schedule", &instance, "--time-limit", "5"]);
     assert_eq!(run.status.code(), Some(0));
+    let quiet = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(quiet.lines().count(), 1, "only the summary line: {quiet}");
+    let loud = dexterc(&["schedule", &instance, "--time-limit", "5", "--progress"]);
+    let progress = String::from_utf8_lossy(&loud.stderr).into_owned();
+    assert!(progress.lines().count() > 1 && progress.contains("bound"), "{progress}");
     let stdout: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(stdout["makespan"], document["makespan"]);
     let _ = std::fs::remove_dir_all(&dir);
