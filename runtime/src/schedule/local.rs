@@ -334,3 +334,30 @@ pub fn genome_of_plan(problem: &Problem, previous: &Problem, plan: &Plan) -> Gen
     }
     Genome { choice, priority, robot }
 }
+
+/// Warm starts from `plan`: [`genome_of_plan`], and the same with the
+/// subtasks the plan does not know (a new task's) moved to each eighth of
+/// the known order instead of its end, so the decoder tries the new work
+/// early as well as late.
+pub fn warm_genomes(problem: &Problem, previous: &Problem, plan: &Plan) -> Vec<Genome> {
+    let base = genome_of_plan(problem, previous, plan);
+    let known: std::collections::BTreeSet<&str> =
+        plan.robots.iter().flatten().map(|&(j, _)| previous.subtasks[j].id.as_str()).collect();
+    let unknown: Vec<usize> =
+        (0..problem.subtasks.len()).filter(|&j| !known.contains(problem.subtasks[j].id.as_str())).collect();
+    let ranks = known.len() as f64;
+    let mut out = vec![base.clone()];
+    if unknown.is_empty() {
+        return out;
+    }
+    for eighth in 0..8 {
+        let mut genome = base.clone();
+        let at = ranks * f64::from(eighth) / 8.0 - 0.5;
+        for &j in &unknown {
+            // Keep their own order (longest tail first), squeezed below one rank.
+            genome.priority[j] = at + (base.priority[j] - ranks) * 1e-3;
+        }
+        out.push(genome);
+    }
+    out
+}

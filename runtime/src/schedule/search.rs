@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use super::bound::Bounds;
 use super::greedy::{Rng, decode, random_genome, rule_genomes, tails};
-use super::local::{Improver, genome_of_plan, makespan};
+use super::local::{Improver, genome_of_plan, makespan, warm_genomes};
 use super::lp;
 use super::partial::Partial;
 use super::problem::{InstanceError, Problem};
@@ -261,11 +261,12 @@ pub fn solve(
         }
     }
     if let Some((previous, plan)) = &options.warm_start {
-        let genome = genome_of_plan(problem, previous, plan);
-        let partial = decode(problem, &genome);
-        if best.as_ref().is_none_or(|b| makespan(&partial) <= makespan(b)) {
-            best = Some(partial);
-            best_genome = Some(genome);
+        for genome in warm_genomes(problem, previous, plan) {
+            let partial = decode(problem, &genome);
+            if best.as_ref().is_none_or(|b| makespan(&partial) <= makespan(b)) {
+                best = Some(partial);
+                best_genome = Some(genome);
+            }
         }
     }
     let (Some(best), Some(best_genome)) = (best, best_genome) else {
