@@ -82,7 +82,7 @@ fn main() {
             let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
             let candidate = PluginProvider::new(&plugin, sandbox).unwrap();
             // The caller's pause: its first call on the new build.
-            slot.swap(candidate, |_, _| Ok(())).unwrap();
+            slot.swap(candidate, |_| Ok(())).unwrap();
             let t = Instant::now();
             slot.call(|p| p.info().unwrap());
             t.elapsed()

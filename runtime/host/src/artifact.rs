@@ -2,7 +2,9 @@
 //! bytes and of the engine's compatibility (wasmtime version and
 //! settings), so a cached load skips compilation and a changed engine
 //! never loads a stale artifact. Writes go to a temporary file renamed into
-//! place, so a crash never leaves half an artifact.
+//! place, so a crash never leaves half an artifact. Artifacts are native
+//! code: the folder is created private to its owner and not used when
+//! others may write to it.
 
 use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
@@ -27,7 +29,7 @@ pub fn load(
     cache: Option<&Path>,
     bytes: &[u8],
 ) -> wasmtime::Result<(Component, bool)> {
-    let Some(dir) = cache else {
+    let Some(dir) = cache.filter(|dir| private(dir)) else {
         return Ok((Component::new(engine, bytes)?, false));
     };
     let path = dir.join(key(engine, bytes));
@@ -43,14 +45,35 @@ pub fn load(
     }
     let component = Component::new(engine, bytes)?;
     if let Ok(serialized) = component.serialize() {
-        let _ = store(dir, &path, &serialized);
+        let _ = store(&path, &serialized);
     }
     Ok((component, false))
 }
 
-fn store(dir: &Path, path: &PathBuf, bytes: &[u8]) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    let temporary = path.with_extension(format!("tmp{}", std::process::id()));
+/// Whether the cache folder is safe to run artifacts from: created if
+/// missing with only its owner allowed in, and refused when others may
+/// write to it (an artifact is native code the host runs).
+fn private(dir: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+        if !dir.exists() && std::fs::DirBuilder::new().recursive(true).mode(0o700).create(dir).is_err() {
+            return false;
+        }
+        std::fs::metadata(dir).is_ok_and(|m| m.is_dir() && m.permissions().mode() & 0o022 == 0)
+    }
+    #[cfg(not(unix))]
+    {
+        std::fs::create_dir_all(dir).is_ok()
+    }
+}
+
+fn store(path: &PathBuf, bytes: &[u8]) -> std::io::Result<()> {
+    // One temporary name per writer, so two threads compiling the same
+    // plugin never write one file.
+    static WRITERS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let writer = WRITERS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let temporary = path.with_extension(format!("tmp{}-{writer}", std::process::id()));
     std::fs::write(&temporary, bytes)?;
     std::fs::rename(&temporary, path)
 }

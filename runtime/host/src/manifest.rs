@@ -76,14 +76,14 @@ impl HostPattern {
         host_ok && self.port.unwrap_or(default_port) == port
     }
 
-    /// The requests both patterns allow, as one pattern (patterns with
-    /// defaulted ports only meet patterns with defaulted ports or the same
-    /// explicit one).
+    /// The requests both patterns allow, as one pattern. Ports must agree
+    /// exactly: a defaulted port means the scheme's default, which is not
+    /// known here, so it never meets an explicit one.
     fn meet(&self, other: &HostPattern) -> Option<HostPattern> {
-        let port = match (self.port, other.port) {
-            (Some(a), Some(b)) if a != b => return None,
-            (a, b) => a.or(b),
-        };
+        if self.port != other.port {
+            return None;
+        }
+        let port = self.port;
         let (host, wildcard) = match (self.wildcard, other.wildcard) {
             (false, false) => (self.host == other.host).then(|| (self.host.clone(), false))?,
             (true, false) => {
@@ -179,6 +179,12 @@ mod tests {
         // Widening is impossible: the operator's extra hosts are not granted.
         assert!(!narrowed.allows_http("www.example.org", 443, 443));
         assert_eq!(manifest.narrow(&Permissions::default()), Permissions::default());
+        // A default port and an explicit one never meet, in either order.
+        let default_port = permissions(&["api.example.com"], &[]);
+        let explicit = permissions(&["api.example.com:8080"], &[]);
+        assert_eq!(default_port.narrow(&explicit), Permissions::default());
+        assert_eq!(explicit.narrow(&default_port), Permissions::default());
+        assert_eq!(explicit.narrow(&explicit), explicit);
     }
 
     #[test]

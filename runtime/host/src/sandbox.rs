@@ -3,7 +3,7 @@
 //! traps, runs out of time or fuel, or grows past its cap drops the
 //! instance; the next call instantiates the plugin afresh.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
 use wasmtime::component::{Instance, Linker, Val};
@@ -36,31 +36,49 @@ const LOG_LINES: usize = 1000;
 /// granted to the plugin, and its log.
 pub struct StoreData {
     memory_cap: usize,
+    /// Bytes of linear memory of all the instance's memories together.
+    memory_used: usize,
     denied_growth: bool,
     pub(crate) config: BTreeMap<String, String>,
-    pub(crate) log: Vec<(String, String)>,
+    pub(crate) log: VecDeque<(String, String)>,
 }
 
+/// The longest log line kept; longer ones are cut, so a plugin cannot make
+/// the host hold its memory.
+const LOG_LINE_BYTES: usize = 4096;
+
 impl StoreData {
-    pub(crate) fn push_log(&mut self, level: &str, message: String) {
-        if self.log.len() == LOG_LINES {
-            self.log.remove(0);
+    pub(crate) fn push_log(&mut self, level: &str, mut message: String) {
+        if message.len() > LOG_LINE_BYTES {
+            let mut cut = LOG_LINE_BYTES;
+            while !message.is_char_boundary(cut) {
+                cut -= 1;
+            }
+            message.truncate(cut);
+            message.push('…');
         }
-        self.log.push((level.to_string(), message));
+        if self.log.len() == LOG_LINES {
+            self.log.pop_front();
+        }
+        self.log.push_back((level.to_string(), message));
     }
 }
 
 impl ResourceLimiter for StoreData {
+    /// The cap is on the sum of all memories: a component of several core
+    /// instances gets it once, not once per memory.
     fn memory_growing(
         &mut self,
-        _current: usize,
+        current: usize,
         desired: usize,
         _maximum: Option<usize>,
     ) -> wasmtime::Result<bool> {
-        if desired > self.memory_cap {
+        let total = self.memory_used.saturating_add(desired.saturating_sub(current));
+        if total > self.memory_cap {
             self.denied_growth = true;
             wasmtime::bail!("memory cap of {} bytes reached", self.memory_cap);
         }
+        self.memory_used = total;
         Ok(true)
     }
 
@@ -82,6 +100,8 @@ pub struct Sandbox {
     limits: Limits,
     config: BTreeMap<String, String>,
     live: Option<(Store<StoreData>, Instance)>,
+    /// The log of the last instance dropped after a failure.
+    last_log: Vec<(String, String)>,
     /// How many times the plugin was instantiated.
     pub instantiations: usize,
 }
@@ -106,6 +126,7 @@ impl Sandbox {
             limits,
             config,
             live: None,
+            last_log: Vec::new(),
             instantiations: 0,
         };
         sandbox.ensure()?;
@@ -116,9 +137,14 @@ impl Sandbox {
         &self.name
     }
 
-    /// The plugin's log lines (level, message), oldest first.
-    pub fn log(&self) -> &[(String, String)] {
-        self.live.as_ref().map_or(&[], |(store, _)| store.data().log.as_slice())
+    /// The plugin's log lines (level, message), oldest first, kept across
+    /// a trap (the lines that led to it matter most).
+    pub fn log(&self) -> Vec<(String, String)> {
+        let mut lines = self.last_log.clone();
+        if let Some((store, _)) = &self.live {
+            lines.extend(store.data().log.iter().cloned());
+        }
+        lines
     }
 
     fn ensure(&mut self) -> Result<(), PluginError> {
@@ -127,9 +153,10 @@ impl Sandbox {
         }
         let data = StoreData {
             memory_cap: self.limits.memory_bytes,
+            memory_used: 0,
             denied_growth: false,
             config: self.config.clone(),
-            log: Vec::new(),
+            log: VecDeque::new(),
         };
         let mut store = Store::new(&self.engine, data);
         store.limiter(|data| data);
@@ -143,8 +170,10 @@ impl Sandbox {
 
     /// Sets the call's deadline and fuel.
     fn arm(&self, store: &mut Store<StoreData>) {
+        // wasmtime adds the ticks to the current epoch: keep far from
+        // overflow (u64::MAX / 4 ms is longer than any mission).
         let ticks = self.limits.deadline.as_nanos() / TICK.as_nanos() + 1;
-        store.set_epoch_deadline(ticks.min(u64::MAX as u128) as u64);
+        store.set_epoch_deadline(ticks.min(u128::from(u64::MAX / 4)) as u64);
         let _ = store.set_fuel(self.limits.fuel.unwrap_or(u64::MAX));
     }
 
@@ -178,7 +207,11 @@ impl Sandbox {
                 self.live = Some((store, instance));
                 Ok(value)
             }
-            Err(error) => Err(self.classify(&store, error)),
+            Err(error) => {
+                let classified = self.classify(&store, error);
+                self.last_log = store.data().log.iter().cloned().collect();
+                Err(classified)
+            }
         }
     }
 

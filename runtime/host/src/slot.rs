@@ -37,20 +37,17 @@ impl<P> Slot<P> {
         call(&mut guard)
     }
 
-    /// Puts `candidate` in the slot once `probe` accepts it (run before
-    /// the swap, off the hot path, with access to the old build, e.g. to
-    /// move a simulator's state across). On failure the old build stays and
-    /// the error says why.
+    /// Puts `candidate` in the slot once `probe` accepts it. The probe
+    /// runs before the swap, off the hot path, without holding the running
+    /// build (calls go on meanwhile); state to carry across (a simulator's
+    /// snapshot) is taken from [`Slot::current`] by the caller first. On
+    /// failure the old build stays and the error says why.
     pub fn swap(
         &self,
         mut candidate: P,
-        probe: impl FnOnce(&mut P, &mut P) -> Result<(), PluginError>,
+        probe: impl FnOnce(&mut P) -> Result<(), PluginError>,
     ) -> Result<u64, PluginError> {
-        {
-            let old = self.current();
-            let mut old = old.lock().unwrap_or_else(PoisonError::into_inner);
-            probe(&mut candidate, &mut old)?;
-        }
+        probe(&mut candidate)?;
         let fresh = Arc::new(Mutex::new(candidate));
         *self.current.lock().unwrap_or_else(PoisonError::into_inner) = fresh;
         Ok(self.generation.fetch_add(1, Ordering::SeqCst) + 1)

@@ -187,7 +187,7 @@ fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
     // The new build names itself `ech2`; the probe asks it who it is.
     let renamed = ECHO.replace("(data (i32.const 16) \"echo\")", "(data (i32.const 16) \"ech2\")");
     let candidate = provider(&host, &renamed, Limits::default()).unwrap();
-    let generation = slot.swap(candidate, |new, _old| new.info().map(|_| ())).unwrap();
+    let generation = slot.swap(candidate, |new| new.info().map(|_| ())).unwrap();
     assert_eq!(generation, 1);
     let names = caller.join().unwrap();
     assert_eq!(names.len(), 300);
@@ -200,8 +200,92 @@ fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
     );
     let limits = Limits { deadline: Duration::from_millis(50), ..Limits::default() };
     let candidate = provider(&host, &stuck, limits).unwrap();
-    let error = slot.swap(candidate, |new, _old| new.info().map(|_| ())).unwrap_err();
+    let error = slot.swap(candidate, |new| new.info().map(|_| ())).unwrap_err();
     assert_eq!(error.kind, ErrorKind::Deadline { milliseconds: 50 });
     assert_eq!(slot.generation(), 1);
     assert_eq!(slot.call(|p| p.info()).unwrap().name, "ech2");
+}
+
+/// Three core instances, each with its own memory growing by 200 pages
+/// (12.5 MiB): under a 16 MiB cap for the whole instance, the second growth
+/// must fail.
+const THREE_MEMORIES: &str = r#"
+(component
+  (core module $m
+    (memory (export "memory") 1)
+    (func (export "grow") (result i32) (memory.grow (i32.const 200))))
+  (core instance $a (instantiate $m))
+  (core instance $b (instantiate $m))
+  (core instance $c (instantiate $m))
+  (func $ga (result s32) (canon lift (core func $a "grow")))
+  (func $gb (result s32) (canon lift (core func $b "grow")))
+  (func $gc (result s32) (canon lift (core func $c "grow")))
+  (instance $probe (export "a" (func $ga)) (export "b" (func $gb)) (export "c" (func $gc)))
+  (export "dexter:probe/probe@0.1.0" (instance $probe)))
+"#;
+
+#[test]
+fn the_memory_cap_holds_for_all_memories_together() {
+    let host = Host::new(None).unwrap();
+    let plugin = Plugin::from_bytes(&host, "three", THREE_MEMORIES.as_bytes()).unwrap();
+    let limits = Limits { memory_bytes: 16 << 20, ..Limits::default() };
+    let mut sandbox = Sandbox::new(&host, &plugin, limits, BTreeMap::new()).unwrap();
+    assert_eq!(sandbox.call(INTERFACE, "a", &[]).unwrap(), vec![Val::S32(1)]);
+    assert_eq!(sandbox.call(INTERFACE, "b", &[]).unwrap_err().kind, ErrorKind::MemoryCap { bytes: 16 << 20 });
+}
+
+#[test]
+fn a_huge_deadline_is_no_overflow() {
+    let host = Host::new(None).unwrap();
+    let mut probe = sandbox(&host, Limits { deadline: Duration::MAX, ..Limits::default() });
+    assert_eq!(spin(&mut probe, 7).unwrap(), vec![Val::U64(7)]);
+}
+
+#[test]
+fn a_slow_probe_does_not_hold_up_calls() {
+    use dexter_host::Slot;
+    use dexter_host::llm::LlmProvider;
+    let host = Host::new(None).unwrap();
+    let slot = std::sync::Arc::new(Slot::new(provider(&host, ECHO, Limits::default()).unwrap()));
+    let candidate = provider(&host, ECHO, Limits::default()).unwrap();
+    let swapper = {
+        let slot = slot.clone();
+        std::thread::spawn(move || {
+            slot.swap(candidate, |_| {
+                std::thread::sleep(Duration::from_millis(800));
+                Ok(())
+            })
+        })
+    };
+    std::thread::sleep(Duration::from_millis(100));
+    let started = Instant::now();
+    slot.call(|p| p.info()).unwrap();
+    assert!(
+        started.elapsed() < Duration::from_millis(400),
+        "a call waited for the probe: {:?}",
+        started.elapsed()
+    );
+    assert_eq!(swapper.join().unwrap().unwrap(), 1);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_cache_folder_others_may_write_to_is_not_used() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("dexter-host-open-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let host = Host::new(Some(dir.clone())).unwrap();
+    Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    let second = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    assert!(!second.cached);
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "nothing written to a shared folder");
+    let _ = std::fs::remove_dir_all(&dir);
+    // A folder it creates is private.
+    let fresh = dir.join("new");
+    let host = Host::new(Some(fresh.clone())).unwrap();
+    Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
+    assert_eq!(std::fs::metadata(&fresh).unwrap().permissions().mode() & 0o777, 0o700);
+    let _ = std::fs::remove_dir_all(&dir);
 }
