@@ -142,7 +142,7 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
             }
             eprintln!(
                 "note: the formula is too large for one automaton; printing the automata of its {} conjuncts, \
-                 whose product is its automaton",
+                 whose product (generalised Büchi) is its automaton",
                 parts.len()
             );
             parts
@@ -310,7 +310,11 @@ fn warn_bounds(parts: &[Part]) {
 fn subtask_names(names: &[String], poset: &RPoset) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for (i, letter) in poset.subtasks.iter().enumerate() {
-        let name = letter.iter().map(|&p| names[p as usize].as_str()).collect::<Vec<_>>().join(" & ");
+        let name = if letter.is_empty() {
+            dexter_compiler::dag::OTHER_TASK.to_string()
+        } else {
+            letter.iter().map(|&p| names[p as usize].as_str()).collect::<Vec<_>>().join(" & ")
+        };
         let repeat = poset.subtasks[..i].iter().filter(|l| *l == letter).count();
         out.push(if repeat == 0 { name } else { format!("{name}#{}", repeat + 1) });
     }

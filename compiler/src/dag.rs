@@ -1,7 +1,11 @@
 //! The task DAG the scheduler works from: one node per task type, with
 //! labelled precedence, exclusion and together edges taken from the best
 //! R-poset of each part of the mission, and priority edges from
-//! `prioritize`. A new instance of a task type (event kind II) is a copy
+//! `prioritize`. A task an R-poset does twice gets a second node
+//! (`report#2`); a step of "some other task" is a placeholder node. Edges
+//! of one part never form a cycle; edges of different rules are
+//! conditional on those rules and may order the same pair both ways (then
+//! the rules' pair asks for them together). A new instance of a task type (event kind II) is a copy
 //! of its type's node with the type's edges. Exported as JSON, DOT and
 //! Mermaid.
 
@@ -67,7 +71,14 @@ pub struct TaskDag {
     pub graph: DiGraph<TaskNode, Relation>,
     /// Task type nodes by name (instances are not listed).
     pub types: BTreeMap<String, NodeIndex>,
+    /// The second, third, ... time an R-poset does a task: nodes of their
+    /// own (`report#2`), so an order between them is no cycle.
+    repeats: BTreeMap<(String, usize), NodeIndex>,
 }
+
+/// The node of a subtask that is a step of some other task (only `X` asks
+/// for one): a placeholder, so the orders it takes part in are kept.
+pub const OTHER_TASK: &str = "(another task)";
 
 impl TaskDag {
     /// The DAG of a mission from its R-posets.
@@ -176,12 +187,41 @@ impl TaskDag {
         }
     }
 
+    /// The node of the `k`-th subtask doing `task` in one R-poset.
+    fn occurrence(&mut self, task: &str, k: usize) -> NodeIndex {
+        if k == 1 {
+            return self.node(task);
+        }
+        if let Some(&node) = self.repeats.get(&(task.to_string(), k)) {
+            return node;
+        }
+        let node = self.graph.add_node(TaskNode {
+            task: task.to_string(),
+            instance: Some(format!("#{k}")),
+            nominal: false,
+            rules: Vec::new(),
+            recurring: false,
+        });
+        self.repeats.insert((task.to_string(), k), node);
+        node
+    }
+
     fn add_poset(&mut self, names: &[String], poset: &RPoset, origin: Origin) {
-        let nodes: Vec<Vec<NodeIndex>> = poset
-            .subtasks
-            .iter()
-            .map(|letter| letter.iter().map(|&p| self.node(&names[p as usize])).collect())
-            .collect();
+        let mut nodes: Vec<Vec<NodeIndex>> = Vec::new();
+        for (i, letter) in poset.subtasks.iter().enumerate() {
+            let earlier = &poset.subtasks[..i];
+            if letter.is_empty() {
+                let k = earlier.iter().filter(|l| l.is_empty()).count() + 1;
+                nodes.push(vec![self.occurrence(OTHER_TASK, k)]);
+                continue;
+            }
+            let mut here = Vec::new();
+            for &p in letter {
+                let k = earlier.iter().filter(|l| l.contains(&p)).count() + 1;
+                here.push(self.occurrence(&names[p as usize], k));
+            }
+            nodes.push(here);
+        }
         for letter in &nodes {
             for &node in letter {
                 if origin == Origin::Nominal {

@@ -28,7 +28,8 @@
 //! in this round" (`F x`) and listed as recurring; conjuncts that share no
 //! proposition are solved apart and combined by the product of their
 //! R-posets, which is exact when each part's automaton can wait in every
-//! live state (otherwise the parts are solved together).
+//! live state and no part needs a step of "some other task" (otherwise
+//! the parts are solved together).
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
@@ -124,10 +125,22 @@ pub fn rposets(ltl: &mut Ltl, f: Formula, limits: &Limits) -> Result<PosetSet, P
         let whole = ltl.and_all(conjuncts.iter().copied());
         parts = vec![finite_words(ltl, whole, limits)?];
     }
-    let mut posets = vec![RPoset::default()];
+    let mut per_part = Vec::new();
     for part in &parts {
-        let options = part_posets(part, limits, &mut bounds_hit)?;
-        posets = product(&posets, &options);
+        per_part.push(part_posets(part, limits, &mut bounds_hit)?);
+    }
+    // A step of "some other task" in one part could be a task of another:
+    // then only solving the parts together finds the smallest R-posets.
+    let other_steps = per_part.iter().flatten().any(|p| p.subtasks.iter().any(Vec::is_empty));
+    if per_part.len() > 1 && other_steps {
+        bounds_hit.clear();
+        let whole = ltl.and_all(conjuncts.iter().copied());
+        let whole = finite_words(ltl, whole, limits)?;
+        per_part = vec![part_posets(&whole, limits, &mut bounds_hit)?];
+    }
+    let mut posets = vec![RPoset::default()];
+    for options in &per_part {
+        posets = product(&posets, options);
         rank(&mut posets);
         if posets.len() > limits.posets {
             posets.truncate(limits.posets);
@@ -294,7 +307,7 @@ fn minimal_contents(
                     continue;
                 }
                 let after = fw.step(states, letter);
-                if after.is_empty() {
+                if after.is_empty() || (letter.len() > 1 && split_reaches(fw, states, letter, &after)) {
                     continue;
                 }
                 let before = reached.entry(after.clone()).or_default();
@@ -325,6 +338,43 @@ fn minimal_contents(
     }
     bounds.push(Bound::Subtasks(limits.subtasks));
     found
+}
+
+/// Whether doing `letter`'s propositions one at a time, in some order,
+/// reaches at least the states doing them at once reaches: then the letter
+/// is never needed here (splits are preferred anyway). Orders are tried
+/// for letters of up to four propositions; longer ones only as listed.
+fn split_reaches(fw: &FiniteWords, states: &[usize], letter: &[u32], together: &[usize]) -> bool {
+    let mut orders: Vec<Vec<u32>> = vec![letter.to_vec()];
+    if letter.len() <= 4 {
+        orders = permutations(letter);
+    }
+    orders.iter().any(|order| {
+        let mut now = states.to_vec();
+        for &p in order {
+            now = fw.step(&now, &[p]);
+            if now.is_empty() {
+                return false;
+            }
+        }
+        together.iter().all(|s| now.binary_search(s).is_ok())
+    })
+}
+
+fn permutations(items: &[u32]) -> Vec<Vec<u32>> {
+    if items.len() <= 1 {
+        return vec![items.to_vec()];
+    }
+    let mut out = Vec::new();
+    for i in 0..items.len() {
+        let mut rest = items.to_vec();
+        let first = rest.remove(i);
+        for mut tail in permutations(&rest) {
+            tail.insert(0, first);
+            out.push(tail);
+        }
+    }
+    out
 }
 
 /// R-posets whose orders together are every accepted order of `word`'s
@@ -379,8 +429,11 @@ fn cover(
                 stack.last_mut().expect("the loop holds a frame").3 = true;
                 let accepted: Vec<Vec<u32>> = order.iter().map(|&i| word[i].clone()).collect();
                 if !posets.iter().any(|p| p.allows(&accepted)) {
-                    posets.push(relax(fw, &accepted, limits, bounds));
-                    if first {
+                    let relaxed = relax(fw, &accepted, limits, bounds);
+                    // No precedence: it allows every order, nothing is left.
+                    let unordered = relaxed.precedence.is_empty();
+                    posets.push(relaxed);
+                    if first || unordered {
                         return posets;
                     }
                 }

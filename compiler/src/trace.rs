@@ -126,22 +126,46 @@ pub enum PosetViolation {
 }
 
 /// Whether a finite trace does the R-poset's subtasks, keeping its orders
-/// and exclusions. Each subtask takes the first step, after those taken by
-/// equal subtasks before it, whose propositions include its own; a step may
-/// do several subtasks. Propositions are store indices.
+/// and exclusions: no step does an exclusive pair together, and each
+/// subtask can be given a step whose propositions include its own, no
+/// earlier than the steps of the subtasks that must start before it (equal
+/// subtasks on different steps; a step may do several subtasks). Taking
+/// subtasks in precedence order, each at the earliest step it can have, finds
+/// such an assignment whenever one exists, since every constraint is a lower
+/// bound. Propositions are store indices.
 pub fn respects(poset: &RPoset, steps: &[Vec<u32>]) -> Result<(), PosetViolation> {
-    let mut at = Vec::with_capacity(poset.subtasks.len());
-    for (i, subtask) in poset.subtasks.iter().enumerate() {
-        let after =
-            poset.subtasks[..i].iter().zip(&at).filter(|(s, _)| *s == subtask).map(|(_, &p)| p + 1).max();
-        let found = (after.unwrap_or(0)..steps.len()).find(|&p| subtask.iter().all(|x| steps[p].contains(x)));
-        at.push(found.ok_or(PosetViolation::Missing(i))?);
+    let does = |step: &[u32], props: &[u32]| props.iter().all(|p| step.contains(p));
+    for &(a, b) in &poset.exclusion {
+        let both: Vec<u32> = poset.subtasks[a].iter().chain(&poset.subtasks[b]).copied().collect();
+        if steps.iter().any(|step| does(step, &both)) {
+            return Err(PosetViolation::Together(a, b));
+        }
     }
-    if let Some(&(a, b)) = poset.precedence.iter().find(|&&(a, b)| at[a] > at[b]) {
-        return Err(PosetViolation::Order(a, b));
-    }
-    if let Some(&(a, b)) = poset.exclusion.iter().find(|&&(a, b)| at[a] == at[b]) {
-        return Err(PosetViolation::Together(a, b));
+    let n = poset.subtasks.len();
+    let ancestors = poset.ancestors();
+    // Precedence order: fewer ancestors first (an ancestor has strictly fewer).
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&i| (ancestors[i].count_ones(), i));
+    let mut at: Vec<Option<usize>> = vec![None; n];
+    for &i in &order {
+        let before: Vec<usize> =
+            poset.precedence.iter().filter(|&&(_, later)| later == i).map(|&(e, _)| e).collect();
+        let lower = before.iter().filter_map(|&e| at[e]).max().unwrap_or(0);
+        let taken =
+            |p: usize| (0..n).any(|j| j != i && poset.subtasks[j] == poset.subtasks[i] && at[j] == Some(p));
+        let free = |p: &usize| does(&steps[*p], &poset.subtasks[i]) && !taken(*p);
+        match (lower..steps.len()).find(free) {
+            Some(p) => at[i] = Some(p),
+            None => {
+                // Done too early, or not at all.
+                let anywhere = (0..steps.len()).any(|p| free(&p));
+                let latest = before.iter().copied().max_by_key(|&e| at[e]);
+                return Err(match latest {
+                    Some(e) if anywhere => PosetViolation::Order(e, i),
+                    _ => PosetViolation::Missing(i),
+                });
+            }
+        }
     }
     Ok(())
 }

@@ -74,3 +74,44 @@ fn edges_of(dag: &TaskDag, node: petgraph::graph::NodeIndex) -> Vec<(String, Str
     edges.sort();
     edges
 }
+
+fn dag_of(name: &str, mission: &str) -> TaskDag {
+    let dir = std::env::temp_dir().join(format!("dexter-dag-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("m.dx");
+    std::fs::write(&path, mission).unwrap();
+    let outcome = dexter_compiler::check_files(&DiskFileSystem, std::slice::from_ref(&path));
+    let _ = std::fs::remove_dir_all(&dir);
+    let model = outcome.models[0].1.as_ref().unwrap_or_else(|| panic!("{:?}", outcome.diagnostics));
+    let mut ltl = Ltl::new();
+    let lowered = lower_mission(model, &mut ltl).unwrap();
+    let posets = mission_posets(&mut ltl, &lowered, &Limits::default()).unwrap();
+    TaskDag::build(model, &ltl, &posets)
+}
+
+#[test]
+fn repeated_tasks_and_other_steps_get_nodes_and_no_cycle() {
+    let tasks = "task inspect\ntask report\n";
+    // inspect, then report, then inspect again: two inspect nodes.
+    let dag = dag_of(
+        "repeat",
+        &format!("{tasks}mission {{\n    ltl \"F (inspect & X F (report & X F inspect))\"\n}}\n"),
+    );
+    let precedence = dag
+        .graph
+        .filter_map(|_, n| Some(n.clone()), |_, e| (e.kind == RelationKind::Precedence).then_some(()));
+    assert!(!petgraph::algo::is_cyclic_directed(&precedence));
+    assert_eq!(dag.graph.node_weights().filter(|n| n.task == "inspect").count(), 2);
+    // A step without inspect, then inspect: the report is that step, so
+    // the DAG orders report before inspect.
+    let other = "mission {\n    ltl \"F (!inspect & X F inspect)\"\n    eventually report\n}\n";
+    let dag = dag_of("other", &format!("{tasks}{other}"));
+    let (report, inspect) = (dag.types["report"], dag.types["inspect"]);
+    assert!(dag.graph.edges_connecting(report, inspect).any(|e| e.weight().kind == RelationKind::Precedence));
+    // Alone, the step is a placeholder node ordered before inspect.
+    let alone = "mission {\n    ltl \"F (!inspect & X F inspect)\"\n}\n";
+    let dag = dag_of("alone", &format!("{tasks}{alone}"));
+    let step = dag.types[dexter_compiler::dag::OTHER_TASK];
+    let inspect = dag.types["inspect"];
+    assert!(dag.graph.edges_connecting(step, inspect).any(|e| e.weight().kind == RelationKind::Precedence));
+}

@@ -251,6 +251,32 @@ fn independent_parts_combine_without_blowing_up() {
 }
 
 #[test]
+fn a_step_of_another_task_is_filled_by_an_independent_goal() {
+    // `F (!a & X F a)` needs a step without `a` before an `a`; `F c` can be
+    // that step, so solving the two apart (three subtasks) is not minimal.
+    for text in ["F (!a & X F a) & F c", "F (!a & X F a) & (F c | G (a & c))"] {
+        let mut ltl = Ltl::new();
+        let f = ltl.parse(text).unwrap();
+        let set = rposets(&mut ltl, f, &Limits::default()).unwrap();
+        assert_eq!(set.posets[0].subtasks.len(), 2, "{text}: {:?}", set.posets);
+    }
+}
+
+#[test]
+fn an_exclusion_chain_stays_fast() {
+    // Seven goals each excluded from the next: one group, one R-poset
+    // with no order (the search stops once every order is allowed).
+    let mut ltl = Ltl::new();
+    let goals: Vec<String> = (0..7).map(|i| format!("F t{i}")).collect();
+    let exclusions: Vec<String> = (0..6).map(|i| format!("G !(t{i} & t{})", i + 1)).collect();
+    let f = ltl.parse(&format!("{} & {}", goals.join(" & "), exclusions.join(" & "))).unwrap();
+    let set = rposets(&mut ltl, f, &Limits::default()).unwrap();
+    assert_eq!(set.posets.len(), 1);
+    assert!(set.posets[0].precedence.is_empty());
+    assert_eq!(set.posets[0].exclusion.len(), 6);
+}
+
+#[test]
 fn propositions_match_as_whole_symbols() {
     // `ext` is not `ext_sf`: ordering one says nothing of the other.
     let mut ltl = Ltl::new();

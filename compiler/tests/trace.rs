@@ -144,6 +144,17 @@ fn respects_reports_what_is_wrong() {
     assert_eq!(respects(&poset, &[vec![1], vec![0], vec![2]]), Err(PosetViolation::Order(0, 1)));
     assert_eq!(respects(&poset, &[vec![0], vec![1, 2]]), Err(PosetViolation::Together(1, 2)));
     assert_eq!(respects(&poset, &[vec![0], vec![1]]), Err(PosetViolation::Missing(2)));
+    // A step before the one that counts does not spoil the order: with
+    // 0 -> 1, the trace 1, 0, 1 does 0 then 1.
+    let ordered = RPoset { subtasks: vec![vec![0], vec![1]], precedence: vec![(0, 1)], exclusion: vec![] };
+    assert_eq!(respects(&ordered, &[vec![1], vec![0], vec![1]]), Ok(()));
+    // An exclusive pair is checked on every step, not only the ones taken.
+    let apart = RPoset { subtasks: vec![vec![0], vec![1]], precedence: vec![], exclusion: vec![(0, 1)] };
+    assert_eq!(respects(&apart, &[vec![0], vec![0, 1], vec![1]]), Err(PosetViolation::Together(0, 1)));
+    // Equal subtasks need steps of their own.
+    let twice = RPoset { subtasks: vec![vec![0], vec![0]], precedence: vec![], exclusion: vec![] };
+    assert_eq!(respects(&twice, &[vec![0]]), Err(PosetViolation::Missing(1)));
+    assert_eq!(respects(&twice, &[vec![0], vec![2], vec![0]]), Ok(()));
 }
 
 fn industrial_props() -> Vec<String> {
