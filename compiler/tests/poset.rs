@@ -9,7 +9,8 @@
 //!   missed);
 //! - every accepted word doing exactly an R-poset's subtasks respects the
 //!   orders of one R-poset of those subtasks;
-//! - no accepted word does an exclusive pair in one letter.
+//! - no accepted word does an exclusive pair in one letter (with or
+//!   without other propositions).
 
 use dexter_compiler::ltl::eval::Lasso;
 use dexter_compiler::ltl::{Formula, Ltl, Node};
@@ -182,10 +183,8 @@ fn check(text: &str) -> Result<(), TestCaseError> {
                 let mut both: Vec<u32> = p.subtasks[a].iter().chain(&p.subtasks[b]).copied().collect();
                 both.sort_unstable();
                 both.dedup();
-                prop_assert!(
-                    !word.contains(&both),
-                    "{text}: accepted {word:?} does exclusive {both:?} together"
-                );
+                let together = word.iter().any(|l| both.iter().all(|x| l.contains(x)));
+                prop_assert!(!together, "{text}: accepted {word:?} does exclusive {both:?} together");
             }
         }
     }

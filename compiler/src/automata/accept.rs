@@ -17,11 +17,15 @@ impl Tgba {
         // Product edges (from, to, acceptance), from the initial node.
         let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); nodes];
         let mut seen = vec![false; nodes];
+        let mut by_source: Vec<Vec<&super::Edge>> = vec![Vec::new(); self.states.len()];
+        for edge in &self.edges {
+            by_source[edge.from].push(edge);
+        }
         let mut stack = vec![id(0, 0)];
         seen[id(0, 0)] = true;
         while let Some(node) = stack.pop() {
             let (state, i) = (node / positions, node % positions);
-            for edge in self.edges.iter().filter(|e| e.from == state && e.label.holds(letter(i))) {
+            for edge in by_source[state].iter().filter(|e| e.label.holds(letter(i))) {
                 let target = id(edge.to, next(i));
                 out[node].push((target, edge.acceptance));
                 if !seen[target] {

@@ -61,9 +61,14 @@ impl FiniteWords {
         FiniteWords { tgba, out, final_states, live, reachable }
     }
 
-    /// Whether some run can read `letter` somewhere and stay live.
+    /// Whether some run can read a letter holding at least `letter`'s
+    /// propositions somewhere and stay live: an edge from a reachable state
+    /// to a live one that forbids none of them (its own propositions can
+    /// be added to the letter).
     pub fn possible(&self, letter: &[u32]) -> bool {
-        (0..self.tgba.states.len()).any(|s| self.reachable[s] && !self.successors(s, letter).is_empty())
+        self.tgba.edges.iter().any(|e| {
+            self.reachable[e.from] && self.live[e.to] && !e.label.negative.iter().any(|p| letter.contains(p))
+        })
     }
 
     /// The live states a run may be in before any letter.
