@@ -119,20 +119,27 @@ pub(super) struct SccInfo {
 
 impl Tgba {
     pub(super) fn sccs(&self) -> SccInfo {
+        self.sccs_over(|_| true)
+    }
+
+    /// Components and their acceptance over the edges `keep` accepts.
+    pub(super) fn sccs_over(&self, keep: impl Fn(&super::Edge) -> bool) -> SccInfo {
         let n = self.states.len();
         let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n];
-        for edge in &self.edges {
+        for edge in self.edges.iter().filter(|e| keep(e)) {
             out[edge.from].push((edge.to, edge.acceptance));
         }
         let components = tarjan(&out, &vec![true; n]);
         let all = self.all_sets();
         let mut marks = vec![0u64; components.count];
         let mut cyclic = vec![false; components.count];
-        for edge in &self.edges {
-            let c = components.of[edge.from];
-            if c == components.of[edge.to] {
-                marks[c] |= edge.acceptance;
-                cyclic[c] = true;
+        for (from, edges) in out.iter().enumerate() {
+            for &(to, acceptance) in edges {
+                let c = components.of[from];
+                if c == components.of[to] {
+                    marks[c] |= acceptance;
+                    cyclic[c] = true;
+                }
             }
         }
         let accepting = (0..components.count).map(|c| cyclic[c] && marks[c] & all == all).collect();
@@ -143,22 +150,9 @@ impl Tgba {
     /// reached (their words are all rejected); state 0 stays, perhaps with
     /// no edges.
     pub fn trim(&self) -> Tgba {
-        let n = self.states.len();
         let info = self.sccs();
-        let mut useful: Vec<bool> = (0..n).map(|s| info.accepting[info.of[s]]).collect();
-        let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for edge in &self.edges {
-            into[edge.to].push(edge.from);
-        }
-        let mut stack: Vec<usize> = (0..n).filter(|&s| useful[s]).collect();
-        while let Some(state) = stack.pop() {
-            for &from in &into[state] {
-                if !useful[from] {
-                    useful[from] = true;
-                    stack.push(from);
-                }
-            }
-        }
+        let seeds: Vec<bool> = (0..self.states.len()).map(|s| info.accepting[info.of[s]]).collect();
+        let useful = backward_closure(seeds, self.edges.iter().map(|e| (e.from, e.to)));
         if useful.iter().all(|&u| u) {
             return self.clone();
         }
@@ -170,4 +164,22 @@ impl Tgba {
         };
         kept.reachable()
     }
+}
+
+/// `seeds` and every state with an edge (`from`, `to`) into the set.
+pub(super) fn backward_closure(mut set: Vec<bool>, edges: impl Iterator<Item = (usize, usize)>) -> Vec<bool> {
+    let mut into: Vec<Vec<usize>> = vec![Vec::new(); set.len()];
+    for (from, to) in edges {
+        into[to].push(from);
+    }
+    let mut stack: Vec<usize> = (0..set.len()).filter(|&s| set[s]).collect();
+    while let Some(state) = stack.pop() {
+        for &from in &into[state] {
+            if !set[from] {
+                set[from] = true;
+                stack.push(from);
+            }
+        }
+    }
+    set
 }

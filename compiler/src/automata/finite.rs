@@ -5,7 +5,7 @@
 //! dead end shows as the empty set at once.
 
 use super::Tgba;
-use super::accept::tarjan;
+use super::accept::backward_closure;
 
 /// A TGBA with what finite words need: edges by source, final and live
 /// states.
@@ -28,21 +28,8 @@ impl FiniteWords {
             out[edge.from].push(index);
         }
         let final_states = empty_forever(&tgba);
-        // Live: final, or an edge to a live state (backward reachability).
-        let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for edge in &tgba.edges {
-            into[edge.to].push(edge.from);
-        }
-        let mut live = final_states.clone();
-        let mut stack: Vec<usize> = (0..n).filter(|&s| live[s]).collect();
-        while let Some(state) = stack.pop() {
-            for &from in &into[state] {
-                if !live[from] {
-                    live[from] = true;
-                    stack.push(from);
-                }
-            }
-        }
+        // Live: final, or an edge to a live state.
+        let live = backward_closure(final_states.clone(), tgba.edges.iter().map(|e| (e.from, e.to)));
         let mut reachable = vec![false; n];
         let mut stack: Vec<usize> = Vec::new();
         if live.first().copied().unwrap_or(false) {
@@ -135,41 +122,8 @@ impl FiniteWords {
 /// on the empty letter reach a strongly connected component whose inner
 /// edges meet every acceptance set.
 fn empty_forever(tgba: &Tgba) -> Vec<bool> {
-    let n = tgba.states.len();
-    let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n];
-    for edge in tgba.edges.iter().filter(|e| e.label.holds(&[])) {
-        out[edge.from].push((edge.to, edge.acceptance));
-    }
-    let components = tarjan(&out, &vec![true; n]);
-    let all = tgba.all_sets();
-    let mut marks = vec![0u64; components.count];
-    let mut cyclic = vec![false; components.count];
-    for (from, edges) in out.iter().enumerate() {
-        for &(to, acceptance) in edges {
-            let c = components.of[from];
-            if c == components.of[to] {
-                marks[c] |= acceptance;
-                cyclic[c] = true;
-            }
-        }
-    }
-    let mut accepting: Vec<bool> =
-        (0..n).map(|s| cyclic[components.of[s]] && marks[components.of[s]] & all == all).collect();
-    // Backwards along empty-letter edges.
-    let mut into: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (from, edges) in out.iter().enumerate() {
-        for &(to, _) in edges {
-            into[to].push(from);
-        }
-    }
-    let mut stack: Vec<usize> = (0..n).filter(|&s| accepting[s]).collect();
-    while let Some(state) = stack.pop() {
-        for &from in &into[state] {
-            if !accepting[from] {
-                accepting[from] = true;
-                stack.push(from);
-            }
-        }
-    }
-    accepting
+    let quiet = |e: &super::Edge| e.label.holds(&[]);
+    let info = tgba.sccs_over(quiet);
+    let seeds: Vec<bool> = (0..tgba.states.len()).map(|s| info.accepting[info.of[s]]).collect();
+    backward_closure(seeds, tgba.edges.iter().filter(|e| quiet(e)).map(|e| (e.from, e.to)))
 }
