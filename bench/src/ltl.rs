@@ -6,6 +6,8 @@
 //! Usage: `cargo run --release -p dexter-bench --bin bench-ltl [DIR]`
 //! (DIR defaults to `../shared/bench/ltl` from the repository root).
 
+mod files;
+
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -44,17 +46,7 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(|| root.join("../shared/bench/ltl"));
     let reference = references(&dir);
-    let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(entries) => entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "ltl"))
-            .collect(),
-        Err(error) => {
-            eprintln!("error: cannot read {}: {error}", dir.display());
-            std::process::exit(2);
-        }
-    };
-    files.sort();
+    let files = files::with_extension(&dir, "ltl");
     println!(
         "{:<24} {:>4} {:>7} {:>9} {:>4} {:>7} {:>9} {:>7} {:>7}",
         "file", "line", "tgba", "edges", "acc", "ba", "time_ms", "ltl2ba", "spot"

@@ -7,6 +7,8 @@
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [FILTER]`
 
+mod files;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -61,18 +63,10 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = root.join("../shared/bench/sched");
     let known = best_known(&dir);
-    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir.join("instances")) {
-        Ok(entries) => entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "json"))
-            .filter(|p| p.to_string_lossy().contains(&filter))
-            .collect(),
-        Err(error) => {
-            eprintln!("error: cannot read {}: {error}", dir.display());
-            std::process::exit(2);
-        }
-    };
-    files.sort();
+    let files: Vec<PathBuf> = files::with_extension(&dir.join("instances"), "json")
+        .into_iter()
+        .filter(|p| p.to_string_lossy().contains(&filter))
+        .collect();
     println!(
         "{:<16} {:>9} {:>9} {:>6} {:>7} {:>8} {:>9} {:>9} {:>4} | {:>9} {:>7} {:>9} {:>7} {:>6}",
         "instance",
