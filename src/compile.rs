@@ -149,8 +149,13 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
         }
         Err(error) => return Err(translation_message(error)),
     };
-    let printed: Vec<(Formula, Tgba, Option<Buchi>)> =
-        parts.into_iter().map(|(g, tgba)| (g, tgba.clone(), ba.then(|| tgba.degeneralize()))).collect();
+    let printed: Vec<(Formula, Tgba, Option<Buchi>)> = parts
+        .into_iter()
+        .map(|(g, tgba)| {
+            let buchi = ba.then(|| tgba.degeneralize());
+            (g, tgba, buchi)
+        })
+        .collect();
     let elapsed = started.elapsed().as_secs_f64() * 1000.0;
     let many = printed.len() > 1;
     let mut out = String::new();

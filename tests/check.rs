@@ -2,15 +2,12 @@
 //! hostile input: exit codes, summaries, and that nothing panics or hangs.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
 
 fn dexterc(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .args(args)
-        .current_dir(dir)
-        .env("NO_COLOR", "1")
-        .output()
-        .expect("run dexterc")
+    common::dexterc_in(dir, args, &[])
 }
 
 fn root() -> PathBuf {

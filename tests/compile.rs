@@ -3,13 +3,10 @@
 
 use std::process::Command;
 
+mod common;
+
 fn dexterc(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("NO_COLOR", "1")
-        .output()
-        .expect("run dexterc")
+    common::dexterc_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args, &[])
 }
 
 #[test]

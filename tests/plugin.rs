@@ -2,15 +2,11 @@
 //! the host's test guests.
 
 use std::path::Path;
-use std::process::Command;
+
+mod common;
 
 fn dexterc(args: &[&str], cache: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("DEXTER_CACHE_DIR", cache)
-        .output()
-        .expect("run dexterc")
+    common::dexterc_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args, &[("DEXTER_CACHE_DIR", cache)])
 }
 
 fn scratch(name: &str) -> std::path::PathBuf {

@@ -3,15 +3,12 @@
 //! solution rejected, and clean errors (no panic, exit 2) on broken input.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
 
 fn dexterc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("NO_COLOR", "1")
-        .output()
-        .expect("run dexterc")
+    common::dexterc_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args, &[])
 }
 
 fn tiny(name: &str) -> String {

@@ -77,11 +77,6 @@ impl FiniteWords {
         next
     }
 
-    /// The live successors of one state on `letter`.
-    pub fn successors(&self, state: usize, letter: &[u32]) -> Vec<usize> {
-        self.step(&[state], letter)
-    }
-
     pub fn any_final(&self, states: &[usize]) -> bool {
         states.iter().any(|&s| self.final_states[s])
     }

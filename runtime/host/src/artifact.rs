@@ -7,7 +7,7 @@
 //! others may write to it.
 
 use std::hash::{Hash, Hasher};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use sha2::{Digest, Sha256};
 use wasmtime::component::Component;
@@ -68,7 +68,7 @@ fn private(dir: &Path) -> bool {
     }
 }
 
-fn store(path: &PathBuf, bytes: &[u8]) -> std::io::Result<()> {
+fn store(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     // One temporary name per writer, so two threads compiling the same
     // plugin never write one file.
     static WRITERS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);

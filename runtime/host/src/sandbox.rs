@@ -218,19 +218,19 @@ impl Sandbox {
     /// Calls `function` of the exported interface `interface` with
     /// dynamically typed values.
     pub fn call(&mut self, interface: &str, function: &str, params: &[Val]) -> Result<Vec<Val>, PluginError> {
-        let name = self.name.clone();
-        let missing = |what: String| PluginError::new(&name, ErrorKind::Malformed(what));
-        let lookup = self.with_instance(|store, instance| {
+        let answer = self.with_instance(|store, instance| {
             let exported = instance.get_export_index(&mut *store, None, interface);
             let index = exported.and_then(|i| instance.get_export_index(&mut *store, Some(&i), function));
-            Ok(index.and_then(|index| instance.get_func(&mut *store, index)))
-        })?;
-        let func =
-            lookup.ok_or_else(|| missing(format!("it exports no function `{function}` in `{interface}`")))?;
-        self.with_instance(|store, _| {
+            let Some(func) = index.and_then(|index| instance.get_func(&mut *store, index)) else {
+                return Ok(None);
+            };
             let mut results = vec![Val::Bool(false); func.ty(&*store).results().len()];
             func.call(&mut *store, params, &mut results)?;
-            Ok(results)
+            Ok(Some(results))
+        })?;
+        answer.ok_or_else(|| {
+            let missing = format!("it exports no function `{function}` in `{interface}`");
+            PluginError::new(&self.name, ErrorKind::Malformed(missing))
         })
     }
 }
