@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use dexter_host::llm::{LlmProvider, PluginProvider};
+use dexter_host::llm::PluginProvider;
 use dexter_host::{ErrorKind, Host, Limits, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
@@ -47,7 +47,7 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
             Some(World::LlmProvider) => {
                 let limits = Limits { deadline: std::time::Duration::from_secs(5), ..Limits::default() };
                 let sandbox = Sandbox::new(host, &plugin, limits, BTreeMap::new())?;
-                let info = PluginProvider::new(&plugin, sandbox)?.info()?;
+                let info = PluginProvider::new(&plugin, sandbox)?.plugin_info()?;
                 let models = if info.models.is_empty() { "-".to_string() } else { info.models.join(", ") };
                 lines.push(format!("probe    info() = {} {} (models: {models})", info.name, info.version));
             }

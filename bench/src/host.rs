@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use dexter_host::llm::{Completion, LlmError, LlmProvider, PluginProvider, ProviderInfo, Request};
+use dexter_host::llm::{Completion, LlmError, LlmProvider, PluginProvider, ProviderError, ProviderInfo, Request};
 use dexter_host::{Host, Limits, Plugin, PluginError, Sandbox, Slot};
 
 const ECHO: &str = include_str!("../../runtime/host/tests/guests/echo_provider.wat");
@@ -19,10 +19,10 @@ const ECHO: &str = include_str!("../../runtime/host/tests/guests/echo_provider.w
 struct Native;
 
 impl LlmProvider for Native {
-    fn info(&mut self) -> Result<ProviderInfo, PluginError> {
+    fn info(&mut self) -> Result<ProviderInfo, ProviderError> {
         Ok(ProviderInfo { name: "echo".into(), version: "0.1.0".into(), models: vec!["tiny".into()] })
     }
-    fn complete(&mut self, _: &Request) -> Result<Result<Completion, LlmError>, PluginError> {
+    fn complete(&mut self, _: &Request) -> Result<Result<Completion, LlmError>, ProviderError> {
         unreachable!("not measured")
     }
 }
@@ -84,7 +84,7 @@ fn main() {
             // The caller's pause: its first call on the new build.
             slot.swap(candidate, |_| Ok(())).unwrap();
             let t = Instant::now();
-            slot.call(|p| p.info().unwrap());
+            slot.call(|p| p.plugin_info().unwrap());
             t.elapsed()
         })
         .collect();

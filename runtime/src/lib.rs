@@ -2,3 +2,7 @@
 //! scheduler (`schedule`): strategy choice, assignment and timing of subtasks.
 
 pub mod schedule;
+
+/// Requests, completions, the provider trait and cassettes
+/// (`dexter-llm`, shared with the plugin host and the plugins).
+pub use dexter_llm as llm;

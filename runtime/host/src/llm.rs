@@ -1,7 +1,8 @@
 //! The LLM side: typed bindings of the `llm-provider` world, the host
 //! functions every plugin may import (log, clock, config), and
-//! [`LlmProvider`], the one interface the runtime asks for completions,
-//! fronting plugins and built-in providers alike.
+//! [`PluginProvider`], a plugin behind `dexter_llm::LlmProvider`, the one
+//! interface the runtime asks for completions. The WIT types and
+//! `dexter_llm`'s are converted field for field at this boundary.
 
 use wasmtime::component::{HasSelf, Linker};
 
@@ -19,7 +20,8 @@ pub mod bindings {
 
 use bindings::dexter;
 
-pub use dexter::llm::types::{Completion, LlmError, Message, Options, ProviderInfo, Request, Role, Usage};
+use dexter::llm::types as wit;
+pub use dexter_llm::{Completion, LlmError, LlmProvider, Message, Options, ProviderError, ProviderInfo, Request, Role, Usage};
 
 impl dexter::host::log::Host for StoreData {
     fn log(&mut self, level: dexter::host::log::Level, message: String) {
@@ -54,14 +56,6 @@ pub fn add_host_imports(linker: &mut Linker<StoreData>) -> wasmtime::Result<()> 
     Ok(())
 }
 
-/// Where completions come from: a plugin, or a provider built into the
-/// runtime. `Err` is the provider's own failure (plugin crashed, deadline);
-/// `Ok(Err)` is the model's service refusing.
-pub trait LlmProvider {
-    fn info(&mut self) -> Result<ProviderInfo, PluginError>;
-    fn complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, PluginError>;
-}
-
 /// An `llm-provider` plugin in its sandbox.
 pub struct PluginProvider {
     sandbox: Sandbox,
@@ -82,25 +76,81 @@ impl PluginProvider {
     }
 }
 
-impl LlmProvider for PluginProvider {
-    fn info(&mut self) -> Result<ProviderInfo, PluginError> {
-        self.sandbox.with_instance(|store, instance| {
+impl PluginProvider {
+    /// `info()`, with the plugin's own error.
+    pub fn plugin_info(&mut self) -> Result<ProviderInfo, PluginError> {
+        let info = self.sandbox.with_instance(|store, instance| {
             let bindings = Self::bindings(store, instance)?;
             bindings.dexter_llm_provider().call_info(store)
-        })
+        })?;
+        Ok(ProviderInfo { name: info.name, version: info.version, models: info.models })
     }
 
-    fn complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, PluginError> {
+    /// `complete(request)`, with the plugin's own error.
+    pub fn plugin_complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, PluginError> {
         let name = self.sandbox.name().to_string();
+        let request = to_wit(request);
         let answer = self.sandbox.with_instance(|store, instance| {
             let bindings = Self::bindings(store, instance)?;
-            bindings.dexter_llm_provider().call_complete(store, request)
+            bindings.dexter_llm_provider().call_complete(store, &request)
         })?;
         if let Ok(completion) = &answer
             && completion.content.len() > 16 << 20
         {
             return Err(PluginError::new(name, ErrorKind::Malformed("a completion over 16 MiB".into())));
         }
-        Ok(answer)
+        Ok(answer.map(from_wit_completion).map_err(from_wit_error))
+    }
+}
+
+impl LlmProvider for PluginProvider {
+    fn info(&mut self) -> Result<ProviderInfo, ProviderError> {
+        self.plugin_info().map_err(provider_error)
+    }
+
+    fn complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, ProviderError> {
+        self.plugin_complete(request).map_err(provider_error)
+    }
+}
+
+fn provider_error(error: PluginError) -> ProviderError {
+    ProviderError::new(error.plugin.clone(), error.to_string())
+}
+
+fn to_wit(request: &Request) -> wit::Request {
+    let role = |r: Role| match r {
+        Role::System => wit::Role::System,
+        Role::User => wit::Role::User,
+        Role::Assistant => wit::Role::Assistant,
+    };
+    let o = &request.options;
+    wit::Request {
+        messages: request.messages.iter().map(|m| wit::Message { role: role(m.role), content: m.content.clone() }).collect(),
+        options: wit::Options {
+            model: o.model.clone(),
+            temperature: o.temperature,
+            max_tokens: o.max_tokens,
+            json_mode: o.json_mode,
+            json_schema: o.json_schema.clone(),
+            timeout_ms: o.timeout_ms,
+        },
+    }
+}
+
+fn from_wit_completion(c: wit::Completion) -> Completion {
+    Completion {
+        content: c.content,
+        model: c.model,
+        usage: Usage { prompt_tokens: c.usage.prompt_tokens, completion_tokens: c.usage.completion_tokens },
+    }
+}
+
+fn from_wit_error(e: wit::LlmError) -> LlmError {
+    match e {
+        wit::LlmError::Unauthorized(m) => LlmError::Unauthorized(m),
+        wit::LlmError::RateLimited(ms) => LlmError::RateLimited(ms),
+        wit::LlmError::BadRequest(m) => LlmError::BadRequest(m),
+        wit::LlmError::Unavailable(m) => LlmError::Unavailable(m),
+        wit::LlmError::Timeout => LlmError::Timeout,
     }
 }

@@ -171,7 +171,6 @@ fn provider(
 #[test]
 fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
     use dexter_host::Slot;
-    use dexter_host::llm::LlmProvider;
     let host = Host::new(None).unwrap();
     let slot = std::sync::Arc::new(Slot::new(provider(&host, ECHO, Limits::default()).unwrap()));
     let caller = {
@@ -179,7 +178,7 @@ fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
         std::thread::spawn(move || {
             let mut names = Vec::new();
             for _ in 0..300 {
-                names.push(slot.call(|p| p.info()).expect("every call is answered").name);
+                names.push(slot.call(|p| p.plugin_info()).expect("every call is answered").name);
             }
             names
         })
@@ -187,12 +186,12 @@ fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
     // The new build names itself `ech2`; the probe asks it who it is.
     let renamed = ECHO.replace("(data (i32.const 16) \"echo\")", "(data (i32.const 16) \"ech2\")");
     let candidate = provider(&host, &renamed, Limits::default()).unwrap();
-    let generation = slot.swap(candidate, |new| new.info().map(|_| ())).unwrap();
+    let generation = slot.swap(candidate, |new| new.plugin_info().map(|_| ())).unwrap();
     assert_eq!(generation, 1);
     let names = caller.join().unwrap();
     assert_eq!(names.len(), 300);
     assert!(names.iter().all(|n| n == "echo" || n == "ech2"));
-    assert_eq!(slot.call(|p| p.info()).unwrap().name, "ech2");
+    assert_eq!(slot.call(|p| p.plugin_info()).unwrap().name, "ech2");
     // A build whose probe never answers is refused; the running one stays.
     let stuck = ECHO.replace(
         "(func (export \"info\") (result i32) (i32.const 256))",
@@ -200,10 +199,10 @@ fn a_swap_mid_run_loses_no_call_and_a_bad_build_never_replaces_a_good_one() {
     );
     let limits = Limits { deadline: Duration::from_millis(50), ..Limits::default() };
     let candidate = provider(&host, &stuck, limits).unwrap();
-    let error = slot.swap(candidate, |new| new.info().map(|_| ())).unwrap_err();
+    let error = slot.swap(candidate, |new| new.plugin_info().map(|_| ())).unwrap_err();
     assert_eq!(error.kind, ErrorKind::Deadline { milliseconds: 50 });
     assert_eq!(slot.generation(), 1);
-    assert_eq!(slot.call(|p| p.info()).unwrap().name, "ech2");
+    assert_eq!(slot.call(|p| p.plugin_info()).unwrap().name, "ech2");
 }
 
 /// Three core instances, each with its own memory growing by 200 pages
@@ -244,7 +243,6 @@ fn a_huge_deadline_is_no_overflow() {
 #[test]
 fn a_slow_probe_does_not_hold_up_calls() {
     use dexter_host::Slot;
-    use dexter_host::llm::LlmProvider;
     let host = Host::new(None).unwrap();
     let slot = std::sync::Arc::new(Slot::new(provider(&host, ECHO, Limits::default()).unwrap()));
     let candidate = provider(&host, ECHO, Limits::default()).unwrap();
@@ -259,7 +257,7 @@ fn a_slow_probe_does_not_hold_up_calls() {
     };
     std::thread::sleep(Duration::from_millis(100));
     let started = Instant::now();
-    slot.call(|p| p.info()).unwrap();
+    slot.call(|p| p.plugin_info()).unwrap();
     assert!(
         started.elapsed() < Duration::from_millis(400),
         "a call waited for the probe: {:?}",
