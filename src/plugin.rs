@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use dexter_host::llm::PluginProvider;
-use dexter_host::{ErrorKind, Host, Limits, Plugin, PluginError, Sandbox, World};
+use dexter_host::{ErrorKind, Grant, Host, Limits, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
     Host::new(Host::default_cache())
@@ -46,13 +46,19 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
             }
             Some(World::LlmProvider) => {
                 let limits = Limits { deadline: std::time::Duration::from_secs(5), ..Limits::default() };
-                let sandbox = Sandbox::new(host, &plugin, limits, BTreeMap::new())?;
+                let sandbox =
+                    Sandbox::new(host, &plugin, limits, Grant::for_plugin(&plugin, None, BTreeMap::new()))?;
                 let info = PluginProvider::new(&plugin, sandbox)?.plugin_info()?;
                 let models = if info.models.is_empty() { "-".to_string() } else { info.models.join(", ") };
                 lines.push(format!("probe    info() = {} {} (models: {models})", info.name, info.version));
             }
             Some(World::WorldSimulator) => {
-                Sandbox::new(host, &plugin, Limits::default(), BTreeMap::new())?;
+                Sandbox::new(
+                    host,
+                    &plugin,
+                    Limits::default(),
+                    Grant::for_plugin(&plugin, None, BTreeMap::new()),
+                )?;
                 lines.push("probe    instantiated".to_string());
             }
         }

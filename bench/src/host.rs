@@ -7,11 +7,12 @@
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-host`
 
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use dexter_host::llm::{Completion, LlmError, LlmProvider, PluginProvider, ProviderError, ProviderInfo, Request};
-use dexter_host::{Host, Limits, Plugin, PluginError, Sandbox, Slot};
+use dexter_host::llm::{
+    Completion, LlmError, LlmProvider, PluginProvider, ProviderError, ProviderInfo, Request,
+};
+use dexter_host::{Grant, Host, Limits, Plugin, Sandbox, Slot};
 
 const ECHO: &str = include_str!("../../runtime/host/tests/guests/echo_provider.wat");
 
@@ -61,12 +62,12 @@ fn main() {
         (0..20)
             .map(|_| {
                 let t = Instant::now();
-                Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).expect("instantiates");
+                Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).expect("instantiates");
                 t.elapsed()
             })
             .collect(),
     );
-    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).unwrap();
     let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
     let calls = 20_000;
     let mut native = Native;
@@ -79,7 +80,7 @@ fn main() {
     let slot = Slot::new(provider);
     let pauses: Vec<Duration> = (0..20)
         .map(|_| {
-            let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+            let sandbox = Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).unwrap();
             let candidate = PluginProvider::new(&plugin, sandbox).unwrap();
             // The caller's pause: its first call on the new build.
             slot.swap(candidate, |_| Ok(())).unwrap();

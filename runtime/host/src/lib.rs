@@ -14,6 +14,7 @@
 
 pub mod artifact;
 pub mod error;
+pub mod grant;
 pub mod llm;
 pub mod manifest;
 pub mod plugin;
@@ -28,6 +29,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 pub use error::{ErrorKind, PluginError};
+pub use grant::Grant;
 pub use manifest::{Manifest, Permissions};
 pub use plugin::Plugin;
 pub use sandbox::{Limits, Sandbox};
@@ -40,6 +42,7 @@ pub const TICK: Duration = Duration::from_millis(1);
 /// The engine every plugin runs on, and the artifact cache.
 pub struct Host {
     engine: wasmtime::Engine,
+    linker: wasmtime::component::Linker<sandbox::StoreData>,
     cache: Option<PathBuf>,
     stop: Arc<AtomicBool>,
     ticker: Option<JoinHandle<()>>,
@@ -55,6 +58,8 @@ impl Host {
         config.wasm_component_model(true);
         let engine = wasmtime::Engine::new(&config)
             .map_err(|e| PluginError::new("(host)", ErrorKind::Engine(e.to_string())))?;
+        let linker = sandbox::linker(&engine)
+            .map_err(|e| PluginError::new("(host)", ErrorKind::Engine(e.to_string())))?;
         let stop = Arc::new(AtomicBool::new(false));
         let ticker = {
             let (engine, stop) = (engine.clone(), stop.clone());
@@ -68,7 +73,7 @@ impl Host {
                 })
                 .map_err(|e| PluginError::new("(host)", ErrorKind::Engine(e.to_string())))?
         };
-        Ok(Host { engine, cache, stop, ticker: Some(ticker) })
+        Ok(Host { engine, linker, cache, stop, ticker: Some(ticker) })
     }
 
     /// The default cache folder: `$DEXTER_CACHE_DIR`, else
@@ -82,6 +87,11 @@ impl Host {
 
     pub fn engine(&self) -> &wasmtime::Engine {
         &self.engine
+    }
+
+    /// The imports every sandbox links against.
+    pub fn linker(&self) -> &wasmtime::component::Linker<sandbox::StoreData> {
+        &self.linker
     }
 
     pub fn cache(&self) -> Option<&PathBuf> {

@@ -51,9 +51,7 @@ impl Plugin {
             std::fs::read(path).map_err(|e| PluginError::new(&stem, ErrorKind::Unreadable(e.to_string())))?;
         let manifest_path = PathBuf::from(format!("{}.json", path.display()));
         let manifest = match std::fs::read_to_string(&manifest_path) {
-            Ok(text) => {
-                Some(Manifest::parse(&text).map_err(|e| PluginError::new(&stem, ErrorKind::Manifest(e)))?)
-            }
+            Ok(text) => Some(text),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(e) => {
                 return Err(PluginError::new(
@@ -62,14 +60,30 @@ impl Plugin {
                 ));
             }
         };
-        let name = manifest.as_ref().map_or(stem, |m| m.name.clone());
-        let mut plugin = Plugin::from_bytes(host, &name, &bytes)?;
+        let mut plugin = Plugin::with_manifest(host, &stem, &bytes, manifest.as_deref())?;
         plugin.path = Some(path.to_path_buf());
+        Ok(plugin)
+    }
+
+    /// A plugin from its bytes and its manifest's text; `stem` names it
+    /// when there is no manifest. The manifest's world must be the one the
+    /// component implements.
+    pub fn with_manifest(
+        host: &Host,
+        stem: &str,
+        bytes: &[u8],
+        manifest: Option<&str>,
+    ) -> Result<Plugin, PluginError> {
+        let manifest = manifest
+            .map(|text| Manifest::parse(text).map_err(|e| PluginError::new(stem, ErrorKind::Manifest(e))))
+            .transpose()?;
+        let name = manifest.as_ref().map_or(stem, |m| m.name.as_str());
+        let mut plugin = Plugin::from_bytes(host, name, bytes)?;
         if let (Some(m), Some(found)) = (&manifest, &plugin.world)
             && m.world != found.world.name()
         {
             return Err(PluginError::new(
-                &name,
+                name,
                 ErrorKind::Manifest(format!(
                     "its manifest says world `{}` but the component implements `{}`",
                     m.world, found.world

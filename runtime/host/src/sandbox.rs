@@ -6,10 +6,13 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
-use wasmtime::component::{Instance, Linker, Val};
+use wasmtime::component::{Instance, Linker, ResourceTable, Val};
 use wasmtime::{ResourceLimiter, Store};
+use wasmtime_wasi::{WasiCtx, WasiCtxView, WasiView};
+use wasmtime_wasi_http::{WasiHttpCtx, WasiHttpCtxView, WasiHttpView};
 
 use crate::error::{ErrorKind, PluginError};
+use crate::grant::{Egress, Grant};
 use crate::plugin::Plugin;
 use crate::{Host, TICK};
 
@@ -33,7 +36,7 @@ impl Default for Limits {
 const LOG_LINES: usize = 1000;
 
 /// What the host keeps per store: the limiter's state, the configuration
-/// granted to the plugin, and its log.
+/// granted to the plugin, its log, and its WASI and `wasi:http` state.
 pub struct StoreData {
     memory_cap: usize,
     /// Bytes of linear memory of all the instance's memories together.
@@ -41,6 +44,33 @@ pub struct StoreData {
     denied_growth: bool,
     pub(crate) config: BTreeMap<String, String>,
     pub(crate) log: VecDeque<(String, String)>,
+    wasi: WasiCtx,
+    table: ResourceTable,
+    http: WasiHttpCtx,
+    egress: Egress,
+}
+
+impl WasiView for StoreData {
+    fn ctx(&mut self) -> WasiCtxView<'_> {
+        WasiCtxView { ctx: &mut self.wasi, table: &mut self.table }
+    }
+}
+
+impl WasiHttpView for StoreData {
+    fn http(&mut self) -> WasiHttpCtxView<'_> {
+        WasiHttpCtxView { ctx: &mut self.http, table: &mut self.table, hooks: &mut self.egress }
+    }
+}
+
+/// Every import a plugin may have: the host's own (`dexter:host/*`), WASI
+/// p2 (what Rust's standard library needs) and `wasi:http`'s outgoing
+/// handler. What they reach is decided per store, by its [`Grant`].
+pub(crate) fn linker(engine: &wasmtime::Engine) -> wasmtime::Result<Linker<StoreData>> {
+    let mut linker = Linker::new(engine);
+    crate::llm::add_host_imports(&mut linker)?;
+    wasmtime_wasi::p2::add_to_linker_sync(&mut linker)?;
+    wasmtime_wasi_http::p2::add_only_http_to_linker_sync(&mut linker)?;
+    Ok(linker)
 }
 
 /// The longest log line kept; longer ones are cut, so a plugin cannot make
@@ -48,6 +78,11 @@ pub struct StoreData {
 const LOG_LINE_BYTES: usize = 4096;
 
 impl StoreData {
+    fn lines(&self) -> Vec<(String, String)> {
+        let denied = self.egress.denied.iter().map(|r| ("denied".to_string(), format!("HTTP request {r}")));
+        self.log.iter().cloned().chain(denied).collect()
+    }
+
     pub(crate) fn push_log(&mut self, level: &str, mut message: String) {
         if message.len() > LOG_LINE_BYTES {
             let mut cut = LOG_LINE_BYTES;
@@ -98,7 +133,7 @@ pub struct Sandbox {
     engine: wasmtime::Engine,
     linker: Linker<StoreData>,
     limits: Limits,
-    config: BTreeMap<String, String>,
+    grant: Grant,
     live: Option<(Store<StoreData>, Instance)>,
     /// The log of the last instance dropped after a failure.
     last_log: Vec<(String, String)>,
@@ -108,23 +143,15 @@ pub struct Sandbox {
 
 impl Sandbox {
     /// A sandbox for `plugin`, instantiated at once (so missing imports
-    /// show now). `config` is what `config.get` answers.
-    pub fn new(
-        host: &Host,
-        plugin: &Plugin,
-        limits: Limits,
-        config: BTreeMap<String, String>,
-    ) -> Result<Sandbox, PluginError> {
-        let mut linker = Linker::new(host.engine());
-        crate::llm::add_host_imports(&mut linker)
-            .map_err(|e| PluginError::new(&plugin.name, ErrorKind::Engine(e.to_string())))?;
+    /// show now), reaching only what `grant` gives.
+    pub fn new(host: &Host, plugin: &Plugin, limits: Limits, grant: Grant) -> Result<Sandbox, PluginError> {
         let mut sandbox = Sandbox {
             name: plugin.name.clone(),
             component: plugin.component.clone(),
             engine: host.engine().clone(),
-            linker,
+            linker: host.linker().clone(),
             limits,
-            config,
+            grant,
             live: None,
             last_log: Vec::new(),
             instantiations: 0,
@@ -138,11 +165,12 @@ impl Sandbox {
     }
 
     /// The plugin's log lines (level, message), oldest first, kept across
-    /// a trap (the lines that led to it matter most).
+    /// a trap (the lines that led to it matter most). Refused HTTP
+    /// requests are logged by the host, as `denied`.
     pub fn log(&self) -> Vec<(String, String)> {
         let mut lines = self.last_log.clone();
         if let Some((store, _)) = &self.live {
-            lines.extend(store.data().log.iter().cloned());
+            lines.extend(store.data().lines());
         }
         lines
     }
@@ -155,8 +183,16 @@ impl Sandbox {
             memory_cap: self.limits.memory_bytes,
             memory_used: 0,
             denied_growth: false,
-            config: self.config.clone(),
+            config: self.grant.config.clone(),
             log: VecDeque::new(),
+            wasi: self.grant.wasi(),
+            table: ResourceTable::new(),
+            http: WasiHttpCtx::new(),
+            egress: Egress {
+                permissions: self.grant.permissions.clone(),
+                timeout: self.limits.deadline,
+                denied: Vec::new(),
+            },
         };
         let mut store = Store::new(&self.engine, data);
         store.limiter(|data| data);
@@ -209,7 +245,7 @@ impl Sandbox {
             }
             Err(error) => {
                 let classified = self.classify(&store, error);
-                self.last_log = store.data().log.iter().cloned().collect();
+                self.last_log = store.data().lines();
                 Err(classified)
             }
         }

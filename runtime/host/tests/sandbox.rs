@@ -4,10 +4,9 @@
 //! files that are not components, the wrong world, a newer version, the
 //! artifact cache.
 
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use dexter_host::{ErrorKind, Host, Limits, Plugin, Sandbox, World};
+use dexter_host::{ErrorKind, Grant, Host, Limits, Plugin, Sandbox, World};
 use wasmtime::component::Val;
 
 /// `spin(n)` counts to `n`, `forever()` never returns, `grow(pages)` grows
@@ -18,7 +17,7 @@ const INTERFACE: &str = "dexter:probe/probe@0.1.0";
 
 fn sandbox(host: &Host, limits: Limits) -> Sandbox {
     let plugin = Plugin::from_bytes(host, "probe", PROBE.as_bytes()).expect("the probe loads");
-    Sandbox::new(host, &plugin, limits, BTreeMap::new()).expect("the probe instantiates")
+    Sandbox::new(host, &plugin, limits, Grant::default()).expect("the probe instantiates")
 }
 
 fn spin(sandbox: &mut Sandbox, n: u64) -> Result<Vec<Val>, dexter_host::PluginError> {
@@ -118,7 +117,7 @@ fn compiled_plugins_are_cached_and_a_corrupt_artifact_is_rebuilt() {
     std::fs::write(&artifacts[0], b"not an artifact").unwrap();
     let third = Plugin::from_bytes(&host, "probe", PROBE.as_bytes()).unwrap();
     assert!(!third.cached);
-    let mut probe = Sandbox::new(&host, &third, Limits::default(), BTreeMap::new()).unwrap();
+    let mut probe = Sandbox::new(&host, &third, Limits::default(), Grant::default()).unwrap();
     assert_eq!(spin(&mut probe, 2).unwrap(), vec![Val::U64(2)]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -131,7 +130,7 @@ fn an_llm_provider_answers_through_the_typed_bindings() {
     let host = Host::new(None).unwrap();
     let plugin = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("the echo provider loads");
     assert_eq!(plugin.expect(World::LlmProvider).unwrap().version.to_string(), "0.1.0");
-    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), BTreeMap::new()).unwrap();
+    let sandbox = Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).unwrap();
     let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
     let info = provider.info().unwrap();
     assert_eq!(
@@ -164,7 +163,7 @@ fn provider(
     limits: Limits,
 ) -> Result<dexter_host::llm::PluginProvider, dexter_host::PluginError> {
     let plugin = Plugin::from_bytes(host, "echo", wat.as_bytes())?;
-    let sandbox = Sandbox::new(host, &plugin, limits, BTreeMap::new())?;
+    let sandbox = Sandbox::new(host, &plugin, limits, Grant::default())?;
     dexter_host::llm::PluginProvider::new(&plugin, sandbox)
 }
 
@@ -228,7 +227,7 @@ fn the_memory_cap_holds_for_all_memories_together() {
     let host = Host::new(None).unwrap();
     let plugin = Plugin::from_bytes(&host, "three", THREE_MEMORIES.as_bytes()).unwrap();
     let limits = Limits { memory_bytes: 16 << 20, ..Limits::default() };
-    let mut sandbox = Sandbox::new(&host, &plugin, limits, BTreeMap::new()).unwrap();
+    let mut sandbox = Sandbox::new(&host, &plugin, limits, Grant::default()).unwrap();
     assert_eq!(sandbox.call(INTERFACE, "a", &[]).unwrap(), vec![Val::S32(1)]);
     assert_eq!(sandbox.call(INTERFACE, "b", &[]).unwrap_err().kind, ErrorKind::MemoryCap { bytes: 16 << 20 });
 }

@@ -4,9 +4,11 @@
 //! built in. The types mirror `plugins/wit/llm/0.1.0` field for field; the
 //! plugin host converts between the two.
 //!
-//! `cassette` records and replays sessions, keyed by a hash of the request.
+//! `cassette` records and replays sessions, keyed by a hash of the request;
+//! `chat` is the chat-completions protocol, without its transport.
 
 pub mod cassette;
+pub mod chat;
 
 use std::fmt;
 
