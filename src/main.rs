@@ -97,10 +97,12 @@ enum Command {
 enum PluginCommand {
     /// The world and version a plugin implements, its imports and permissions, and a probe call.
     Check {
-        /// The component (`.wasm`); its manifest is `FILE.wasm.json` when present.
+        /// The component (`.wasm`; its manifest is `FILE.wasm.json` when present), or the name
+        /// of a plugin dexter ships (`openai-compatible`, `replay`).
         file: PathBuf,
     },
-    /// The plugins in some folders (default: $DEXTER_PLUGIN_PATH, else ~/.local/share/dexter/plugins).
+    /// The plugins dexter ships, and those in some folders (default: $DEXTER_PLUGIN_PATH, else
+    /// ~/.local/share/dexter/plugins).
     List { folders: Vec<PathBuf> },
 }
 

@@ -1,20 +1,40 @@
-//! `dexterc plugin check FILE.wasm` (world, version, imports, permissions
-//! and a probe call) and `dexterc plugin list [DIR...]`.
+//! `dexterc plugin check FILE.wasm|NAME` (world, version, imports,
+//! permissions as declared and as granted, and a probe call) and
+//! `dexterc plugin list [DIR...]`. A NAME is one of the plugins dexter
+//! ships (`openai-compatible`, `replay`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use dexter_host::llm::PluginProvider;
-use dexter_host::{ErrorKind, Grant, Host, Limits, Plugin, PluginError, Sandbox, World};
+use dexter_host::{ErrorKind, Host, Limits, OperatorConfig, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
     Host::new(Host::default_cache())
 }
 
+/// A plugin file, or the shipped plugin of that name when no such file
+/// exists and the name has no extension.
+pub fn open(host: &Host, path: &Path) -> Result<Plugin, PluginError> {
+    let shipped = (!path.exists() && path.extension().is_none())
+        .then(|| path.to_str().and_then(dexter_plugins::find))
+        .flatten();
+    match shipped {
+        Some(s) => Plugin::with_manifest(host, s.name, s.wasm, Some(s.manifest)),
+        None => Plugin::load(host, path),
+    }
+}
+
 /// What one plugin is, or why it cannot be used.
-fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, PluginError> {
-    let plugin = Plugin::load(host, path)?;
+fn describe(
+    host: &Host,
+    operator: &OperatorConfig,
+    path: &Path,
+    probe: bool,
+) -> Result<Vec<String>, PluginError> {
+    let plugin = open(host, path)?;
+    let grant = operator.grant(&plugin, BTreeMap::new());
     let mut lines = Vec::new();
     let world = match &plugin.world {
         Some(w) => format!("{} {} ({})", w.world, w.version, w.export),
@@ -32,6 +52,13 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
             lines.push(format!("version  {}", m.version));
             lines.push(format!("http     {}", list(&m.permissions.http)));
             lines.push(format!("env      {}", list(&m.permissions.env)));
+            if grant.permissions != m.permissions {
+                lines.push(format!(
+                    "granted  http {}; env {}",
+                    list(&grant.permissions.http),
+                    list(&grant.permissions.env)
+                ));
+            }
         }
         None => lines.push("manifest none (no HTTP, no environment)".into()),
     }
@@ -46,19 +73,13 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
             }
             Some(World::LlmProvider) => {
                 let limits = Limits { deadline: std::time::Duration::from_secs(5), ..Limits::default() };
-                let sandbox =
-                    Sandbox::new(host, &plugin, limits, Grant::for_plugin(&plugin, None, BTreeMap::new()))?;
+                let sandbox = Sandbox::new(host, &plugin, limits, grant)?;
                 let info = PluginProvider::new(&plugin, sandbox)?.plugin_info()?;
                 let models = if info.models.is_empty() { "-".to_string() } else { info.models.join(", ") };
                 lines.push(format!("probe    info() = {} {} (models: {models})", info.name, info.version));
             }
             Some(World::WorldSimulator) => {
-                Sandbox::new(
-                    host,
-                    &plugin,
-                    Limits::default(),
-                    Grant::for_plugin(&plugin, None, BTreeMap::new()),
-                )?;
+                Sandbox::new(host, &plugin, Limits::default(), grant)?;
                 lines.push("probe    instantiated".to_string());
             }
         }
@@ -67,7 +88,14 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
 }
 
 pub fn check(path: &Path) -> ExitCode {
-    let result = host().and_then(|host| describe(&host, path, true));
+    let operator = match OperatorConfig::load_default() {
+        Ok(operator) => operator,
+        Err(error) => {
+            eprintln!("error: the operator's plugin configuration: {error}");
+            return ExitCode::from(2);
+        }
+    };
+    let result = host().and_then(|host| describe(&host, &operator, path, true));
     match result {
         Ok(lines) => {
             for line in lines {
@@ -104,7 +132,15 @@ pub fn list(given: &[PathBuf]) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let mut found = 0;
+    for shipped in dexter_plugins::ALL {
+        let world = match Plugin::with_manifest(&host, shipped.name, shipped.wasm, Some(shipped.manifest)) {
+            Ok(plugin) => {
+                plugin.world.map_or("(no known world)".to_string(), |w| format!("{} {}", w.world, w.version))
+            }
+            Err(error) => format!("error: {}", error.kind_summary()),
+        };
+        println!("{:<24} {:<24} (shipped)", shipped.name, world);
+    }
     for folder in folders(given) {
         let Ok(entries) = std::fs::read_dir(&folder) else {
             if !given.is_empty() {
@@ -119,7 +155,6 @@ pub fn list(given: &[PathBuf]) -> ExitCode {
             .collect();
         files.sort();
         for file in files {
-            found += 1;
             match Plugin::load(&host, &file) {
                 Ok(plugin) => {
                     let world = plugin
@@ -136,9 +171,6 @@ pub fn list(given: &[PathBuf]) -> ExitCode {
                 ),
             }
         }
-    }
-    if found == 0 {
-        println!("no plugins found");
     }
     ExitCode::SUCCESS
 }

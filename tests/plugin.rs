@@ -54,7 +54,42 @@ fn check_refuses_what_is_not_a_plugin() {
     let listed = dexterc(&["plugin", "list", dir.to_str().unwrap()], &dir);
     assert_eq!(listed.status.code(), Some(0));
     let listing = String::from_utf8_lossy(&listed.stdout);
-    assert_eq!(listing.lines().count(), 2, "{listing}");
+    assert_eq!(listing.lines().count(), 4, "{listing}");
+    assert!(listing.contains("openai-compatible        llm-provider 0.1.0"), "{listing}");
     assert!(listing.contains("error: is a core WebAssembly module"), "{listing}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_takes_a_shipped_plugin_by_name_and_shows_what_the_operator_narrowed() {
+    let dir = scratch("shipped");
+    let operator = dir.join("plugins.json");
+    std::fs::write(
+        &operator,
+        r#"{"plugins": {"openai-compatible": {"permissions": {"http": ["api.openai.com", "evil.example"],
+            "env": ["OPENAI_API_KEY"]}, "config": {"model": "gpt-test"}}}}"#,
+    )
+    .unwrap();
+    let out = common::dexterc_in(
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        &["plugin", "check", "openai-compatible"],
+        &[("DEXTER_CACHE_DIR", &dir), ("DEXTER_PLUGINS_CONFIG", &operator)],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("world    llm-provider 0.1.0"), "{text}");
+    assert!(text.contains("imports  ") && text.contains("wasi:http/outgoing-handler"), "{text}");
+    // The operator's extra host is not granted: narrowing never widens.
+    assert!(text.contains("granted  http api.openai.com; env OPENAI_API_KEY"), "{text}");
+    assert!(text.contains("probe    info() = openai-compatible 0.1.0 (models: gpt-test)"), "{text}");
+
+    std::fs::write(&operator, r#"{"plugins": {"replay": {"files": []}}}"#).unwrap();
+    let bad = common::dexterc_in(
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        &["plugin", "check", "replay"],
+        &[("DEXTER_CACHE_DIR", &dir), ("DEXTER_PLUGINS_CONFIG", &operator)],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown field `files`"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -10,13 +10,17 @@
 //! [`Limits`]: a deadline per call, optional fuel, a memory cap; a trap
 //! leaves the sandbox to be instantiated afresh on the next call.
 //! [`Manifest`] says what a plugin may reach; an operator's permissions
-//! can only narrow it.
+//! ([`OperatorConfig`]) can only narrow it, and a [`Grant`] is what one
+//! sandbox gets: configuration, granted variables, the HTTP allowlist
+//! enforced in the `wasi:http` send hook. `plugins/ship` holds the
+//! plugins dexter ships, built by the workspace.
 
 pub mod artifact;
 pub mod error;
 pub mod grant;
 pub mod llm;
 pub mod manifest;
+pub mod operator;
 pub mod plugin;
 pub mod sandbox;
 pub mod slot;
@@ -31,6 +35,7 @@ use std::time::Duration;
 pub use error::{ErrorKind, PluginError};
 pub use grant::Grant;
 pub use manifest::{Manifest, Permissions};
+pub use operator::OperatorConfig;
 pub use plugin::Plugin;
 pub use sandbox::{Limits, Sandbox};
 pub use slot::Slot;
