@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use dexter_host::llm::PluginProvider;
+use dexter_host::simulator::SimulatorPlugin;
 use dexter_host::{ErrorKind, Host, Limits, OperatorConfig, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
@@ -79,8 +80,9 @@ fn describe(
                 lines.push(format!("probe    info() = {} {} (models: {models})", info.name, info.version));
             }
             Some(World::WorldSimulator) => {
-                Sandbox::new(host, &plugin, Limits::default(), grant)?;
-                lines.push("probe    instantiated".to_string());
+                let sandbox = Sandbox::new(host, &plugin, Limits::default(), grant)?;
+                let state = SimulatorPlugin::new(&plugin, sandbox)?.snapshot()?;
+                lines.push(format!("probe    snapshot() = version {} ({} bytes)", state.version, state.data.len()));
             }
         }
     }

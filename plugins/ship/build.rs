@@ -5,7 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const PLUGINS: [(&str, &str); 2] = [("openai-compatible", "openai_compatible"), ("replay", "replay")];
+/// (folder, artifact name): the shipped plugins, and `line-world`, which
+/// only tests use (`testing` feature).
+const PLUGINS: [(&str, &str); 3] =
+    [("openai-compatible", "openai_compatible"), ("replay", "replay"), ("line-world", "line_world")];
 const TARGET: &str = "wasm32-wasip2";
 
 fn main() {
@@ -13,7 +16,7 @@ fn main() {
     let plugins = here.parent().expect("plugins/ship has a parent").to_path_buf();
     let llm = plugins.join("../runtime/llm");
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    for watched in ["Cargo.toml", "Cargo.lock", "chat", "openai-compatible", "replay", "wit"] {
+    for watched in ["Cargo.toml", "Cargo.lock", "chat", "openai-compatible", "replay", "line-world", "wit"] {
         println!("cargo::rerun-if-changed={}", plugins.join(watched).display());
     }
     println!("cargo::rerun-if-changed={}", llm.join("src").display());

@@ -27,6 +27,15 @@ pub const REPLAY: Shipped = shipped!("replay");
 
 pub const ALL: [Shipped; 2] = [OPENAI_COMPATIBLE, REPLAY];
 
+/// Plugins for tests, not shipped.
+#[cfg(feature = "testing")]
+pub mod testing {
+    use super::Shipped;
+
+    /// A world simulator whose robots move in straight lines.
+    pub const LINE_WORLD: Shipped = shipped!("line-world");
+}
+
 /// The shipped plugin called `name`.
 pub fn find(name: &str) -> Option<Shipped> {
     ALL.into_iter().find(|p| p.name == name)

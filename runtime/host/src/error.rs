@@ -28,6 +28,8 @@ pub enum ErrorKind {
     Trap(String),
     /// The guest returned something the host cannot use.
     Malformed(String),
+    /// The guest refused an input, saying why.
+    Refused(String),
     /// The manifest is unreadable or wrong.
     Manifest(String),
     /// The engine could not be set up.
@@ -78,6 +80,7 @@ impl fmt::Display for PluginError {
             }
             ErrorKind::Trap(reason) => write!(f, "plugin `{plugin}` crashed: {reason}"),
             ErrorKind::Malformed(reason) => write!(f, "plugin `{plugin}` returned malformed data: {reason}"),
+            ErrorKind::Refused(reason) => write!(f, "plugin `{plugin}` refused {reason}"),
             ErrorKind::Manifest(reason) => write!(f, "plugin `{plugin}`: {reason}"),
             ErrorKind::Engine(reason) => write!(f, "the plugin host could not start: {reason}"),
         }

@@ -23,6 +23,7 @@ pub mod manifest;
 pub mod operator;
 pub mod plugin;
 pub mod sandbox;
+pub mod simulator;
 pub mod slot;
 pub mod version;
 

@@ -226,6 +226,16 @@ impl Sandbox {
                 None => ErrorKind::Trap(format!("{error:#}")),
             }
         };
+        // A guest that fails on purpose (a panic) logs why first: say it.
+        let kind = match kind {
+            ErrorKind::Trap(reason) => {
+                match store.data().log.iter().rev().find(|(level, _)| level == "error") {
+                    Some((_, last)) => ErrorKind::Trap(format!("{reason}; its last error: {last}")),
+                    None => ErrorKind::Trap(reason),
+                }
+            }
+            other => other,
+        };
         PluginError::new(&self.name, kind)
     }
 

@@ -1,23 +1,34 @@
 //! Hot swap: a plugin lives in a slot; a new build is loaded, checked and
-//! probed off the hot path, then put in the slot's place. A call takes the
-//! build that is current when it starts and finishes on it, so calls in
-//! flight during a swap finish on the old build and none is lost; the
-//! caller's pause is one pointer swap under a lock. A build that fails to
-//! load or to answer its probe never replaces the running one.
+//! probed off the hot path, then put in the slot's place. A call that is
+//! running when a swap comes finishes on the old build; a call that was
+//! waiting for it goes to the new one (the old build is retired), so none
+//! is lost or run on a build that no longer counts. The caller's pause is
+//! one pointer swap under a lock, plus, for a stateful plugin, moving its
+//! state ([`Slot::swap_with_state`]). A build that fails to load, answer
+//! its probe or take the state never replaces the running one.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::error::PluginError;
 
+struct Build<P> {
+    plugin: Mutex<P>,
+    retired: AtomicBool,
+}
+
 pub struct Slot<P> {
-    current: Mutex<Arc<Mutex<P>>>,
+    current: Mutex<Arc<Build<P>>>,
     generation: AtomicU64,
 }
 
+fn build<P>(plugin: P) -> Arc<Build<P>> {
+    Arc::new(Build { plugin: Mutex::new(plugin), retired: AtomicBool::new(false) })
+}
+
 impl<P> Slot<P> {
-    pub fn new(build: P) -> Self {
-        Slot { current: Mutex::new(Arc::new(Mutex::new(build))), generation: AtomicU64::new(0) }
+    pub fn new(plugin: P) -> Self {
+        Slot { current: Mutex::new(build(plugin)), generation: AtomicU64::new(0) }
     }
 
     /// How many swaps have succeeded.
@@ -25,31 +36,50 @@ impl<P> Slot<P> {
         self.generation.load(Ordering::SeqCst)
     }
 
-    /// The build calls go to now.
-    pub fn current(&self) -> Arc<Mutex<P>> {
+    fn current(&self) -> Arc<Build<P>> {
         self.current.lock().unwrap_or_else(PoisonError::into_inner).clone()
     }
 
     /// Runs `call` on the current build.
     pub fn call<R>(&self, call: impl FnOnce(&mut P) -> R) -> R {
-        let build = self.current();
-        let mut guard = build.lock().unwrap_or_else(PoisonError::into_inner);
-        call(&mut guard)
+        loop {
+            let build = self.current();
+            let mut plugin = build.plugin.lock().unwrap_or_else(PoisonError::into_inner);
+            if !build.retired.load(Ordering::SeqCst) {
+                return call(&mut plugin);
+            }
+        }
     }
 
     /// Puts `candidate` in the slot once `probe` accepts it. The probe
-    /// runs before the swap, off the hot path, without holding the running
-    /// build (calls go on meanwhile); state to carry across (a simulator's
-    /// snapshot) is taken from [`Slot::current`] by the caller first. On
-    /// failure the old build stays and the error says why.
+    /// runs first, without holding the running build (calls go on
+    /// meanwhile). On failure the old build stays and the error says why.
     pub fn swap(
+        &self,
+        candidate: P,
+        probe: impl FnOnce(&mut P) -> Result<(), PluginError>,
+    ) -> Result<u64, PluginError> {
+        self.swap_with_state(candidate, probe, |_, _| Ok(()))
+    }
+
+    /// [`Slot::swap`] for a plugin with state: after the probe, waits for
+    /// the running call to finish, then `carry(old, new)` moves the state
+    /// (a simulator's snapshot and restore) while no call can reach either
+    /// build, and swaps. If `carry` fails the old build stays, unchanged
+    /// by anything but the carry's own reads.
+    pub fn swap_with_state(
         &self,
         mut candidate: P,
         probe: impl FnOnce(&mut P) -> Result<(), PluginError>,
+        carry: impl FnOnce(&mut P, &mut P) -> Result<(), PluginError>,
     ) -> Result<u64, PluginError> {
         probe(&mut candidate)?;
-        let fresh = Arc::new(Mutex::new(candidate));
-        *self.current.lock().unwrap_or_else(PoisonError::into_inner) = fresh;
+        let mut current = self.current.lock().unwrap_or_else(PoisonError::into_inner);
+        let old = current.clone();
+        let mut running = old.plugin.lock().unwrap_or_else(PoisonError::into_inner);
+        carry(&mut running, &mut candidate)?;
+        *current = build(candidate);
+        old.retired.store(true, Ordering::SeqCst);
         Ok(self.generation.fetch_add(1, Ordering::SeqCst) + 1)
     }
 }
