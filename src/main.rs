@@ -100,6 +100,9 @@ enum PluginCommand {
         /// The component (`.wasm`; its manifest is `FILE.wasm.json` when present), or the name
         /// of a plugin dexter ships (`openai-compatible`, `replay`).
         file: PathBuf,
+        /// Keep watching the file: check each new build, and swap it in only if it passes.
+        #[arg(long)]
+        watch: bool,
     },
     /// The plugins dexter ships, and those in some folders (default: $DEXTER_PLUGIN_PATH, else
     /// ~/.local/share/dexter/plugins).
@@ -160,7 +163,7 @@ fn main() -> ExitCode {
         Command::Check { files, format } => check(&files, format),
         Command::Compile { file, emit, format } => compile(&file, emit, format),
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
-        Command::Plugin { command: PluginCommand::Check { file } } => plugin::check(&file),
+        Command::Plugin { command: PluginCommand::Check { file, watch } } => plugin::check(&file, watch),
         Command::Plugin { command: PluginCommand::List { folders } } => plugin::list(&folders),
         Command::Explain { code } => explain(&code),
         Command::Schedule { instance, time_limit, seed, out, progress } => {

@@ -6,9 +6,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 use dexter_host::llm::PluginProvider;
 use dexter_host::simulator::SimulatorPlugin;
+use dexter_host::watch::Watcher;
 use dexter_host::{ErrorKind, Host, Limits, OperatorConfig, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
@@ -82,14 +84,18 @@ fn describe(
             Some(World::WorldSimulator) => {
                 let sandbox = Sandbox::new(host, &plugin, Limits::default(), grant)?;
                 let state = SimulatorPlugin::new(&plugin, sandbox)?.snapshot()?;
-                lines.push(format!("probe    snapshot() = version {} ({} bytes)", state.version, state.data.len()));
+                lines.push(format!(
+                    "probe    snapshot() = version {} ({} bytes)",
+                    state.version,
+                    state.data.len()
+                ));
             }
         }
     }
     Ok(lines)
 }
 
-pub fn check(path: &Path) -> ExitCode {
+pub fn check(path: &Path, watch: bool) -> ExitCode {
     let operator = match OperatorConfig::load_default() {
         Ok(operator) => operator,
         Err(error) => {
@@ -97,19 +103,60 @@ pub fn check(path: &Path) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = host().and_then(|host| describe(&host, &operator, path, true));
+    let host = match host() {
+        Ok(host) => host,
+        Err(error) => {
+            eprintln!("error: {error}");
+            return ExitCode::from(1);
+        }
+    };
+    let first = describe(&host, &operator, path, true);
+    let ok = first.is_ok();
+    report(first);
+    if !watch {
+        return if ok { ExitCode::SUCCESS } else { ExitCode::from(1) };
+    }
+    watch_file(&host, &operator, path, ok)
+}
+
+fn report(result: Result<Vec<String>, PluginError>) {
     match result {
         Ok(lines) => {
             for line in lines {
                 println!("{line}");
             }
-            ExitCode::SUCCESS
         }
-        Err(error) => {
-            eprintln!("error: {error}");
-            ExitCode::from(1)
+        Err(error) => eprintln!("error: {error}"),
+    }
+}
+
+/// `check --watch`: each new build of the file is checked and probed; one
+/// that passes becomes the build in use, one that fails leaves the build
+/// in use as it was (a running mission swaps the same way, through
+/// `dexter_host::Slot`). Runs until interrupted.
+fn watch_file(host: &Host, operator: &OperatorConfig, path: &Path, first_ok: bool) -> ExitCode {
+    let mut generation = 0;
+    let mut running = first_ok;
+    let (changed, changes) = std::sync::mpsc::channel();
+    let _watcher = Watcher::new(path, Duration::from_millis(100), move |_| {
+        let _ = changed.send(());
+    });
+    println!("watching {} for new builds (Ctrl-C ends)", path.display());
+    for () in changes {
+        match describe(host, operator, path, true) {
+            Ok(lines) => {
+                generation += 1;
+                running = true;
+                println!("build {generation} swapped in:");
+                report(Ok(lines));
+            }
+            Err(error) if running => {
+                println!("kept build {generation}: the new one failed: {error}");
+            }
+            Err(error) => println!("no build running: {error}"),
         }
     }
+    ExitCode::SUCCESS
 }
 
 /// The folders `list` looks in: the given ones, else `$DEXTER_PLUGIN_PATH`

@@ -93,3 +93,47 @@ fn check_takes_a_shipped_plugin_by_name_and_shows_what_the_operator_narrowed() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown field `files`"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn check_watch_takes_each_new_build_that_passes_and_keeps_the_old_one_otherwise() {
+    use std::io::{BufRead, BufReader};
+    let dir = scratch("watch");
+    let echo = std::fs::read_to_string("runtime/host/tests/guests/echo_provider.wat").unwrap();
+    let file = dir.join("echo.wat");
+    std::fs::write(&file, &echo).unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .args(["plugin", "check", "--watch", file.to_str().unwrap()])
+        .env("DEXTER_CACHE_DIR", &dir)
+        .env("NO_COLOR", "1")
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    // A watchdog: if an expected line never comes, end the child so the
+    // test fails instead of hanging.
+    let pid = child.id();
+    std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_secs(60));
+        let _ = std::process::Command::new("kill").arg(pid.to_string()).status();
+    });
+    let mut wait_for = |needle: &str| {
+        for line in lines.by_ref() {
+            let line = line.unwrap();
+            if line.contains(needle) {
+                return line;
+            }
+        }
+        panic!("dexterc ended before printing {needle:?}");
+    };
+    wait_for("watching");
+    std::fs::write(&file, echo.replace("(data (i32.const 16) \"echo\")", "(data (i32.const 16) \"ech2\")"))
+        .unwrap();
+    wait_for("build 1 swapped in");
+    wait_for("probe    info() = ech2");
+    std::fs::write(&file, "(component broken").unwrap();
+    let kept = wait_for("kept build 1");
+    assert!(kept.contains("the new one failed"), "{kept}");
+    child.kill().unwrap();
+    let _ = child.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+}

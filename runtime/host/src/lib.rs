@@ -26,6 +26,7 @@ pub mod sandbox;
 pub mod simulator;
 pub mod slot;
 pub mod version;
+pub mod watch;
 
 use std::path::PathBuf;
 use std::sync::Arc;
