@@ -1,6 +1,13 @@
-//! The dexter runtime: what runs while a mission is under way. For now the
-//! scheduler (`schedule`): strategy choice, assignment and timing of subtasks.
+//! The dexter runtime: what runs while a mission is under way. `generate`
+//! (subtask generation: the strategies of each task, from the mission's
+//! declared strategies or a language model in four checked stages),
+//! `scene` (what is known of the site), `ground` (a layered DAG and a scene
+//! to a scheduling problem) and `schedule` (strategy choice, assignment and
+//! timing of subtasks).
 
+pub mod generate;
+pub mod ground;
+pub mod scene;
 pub mod schedule;
 
 /// Requests, completions, the provider trait and cassettes
