@@ -423,10 +423,16 @@ pub enum DagForm {
 }
 
 /// The `--emit dag` output.
-pub fn emit_dag(model: &Model, sources: &SourceMap, form: DagForm) -> Result<String, String> {
+/// The mission's task DAG; a bound hit while finding its R-posets is a
+/// warning on stderr.
+pub fn task_dag(model: &Model, sources: &SourceMap) -> Result<TaskDag, String> {
     let (ltl, mission, posets) = mission_posets(model)?;
     warn_bounds(&parts(&mission, sources, &posets));
-    let dag = TaskDag::build(model, &ltl, &posets);
+    Ok(TaskDag::build(model, &ltl, &posets))
+}
+
+pub fn emit_dag(model: &Model, sources: &SourceMap, form: DagForm) -> Result<String, String> {
+    let dag = task_dag(model, sources)?;
     Ok(match form {
         DagForm::Text => dag.to_text(),
         DagForm::Json => serde_json::to_string_pretty(&dag.to_json()).map_err(|e| e.to_string())?,

@@ -2,9 +2,11 @@
 //! `.dx` files; `compile` prints a mission's later forms (LTL, automata,
 //! R-posets, task DAG); `ltl` translates a formula; `schedule` and
 //! `validate` solve and check `mrta-sched/1` scheduling instances; `plugin`
-//! inspects WebAssembly plugins; `explain` describes a diagnostic code.
+//! inspects WebAssembly plugins; `plan` generates a mission's strategies
+//! and schedules them for one scene; `explain` describes a diagnostic code.
 
 mod compile;
+mod plan;
 mod plugin;
 mod report;
 mod schedule;
@@ -15,6 +17,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use dexter_compiler::diagnostic::Code;
+use dexter_compiler::model::Model;
+use dexter_compiler::source::SourceMap;
 use dexter_compiler::workspace::DiskFileSystem;
 
 #[derive(Parser)]
@@ -86,6 +90,43 @@ enum Command {
         /// The `mrta-sched-solution/1` document.
         solution: PathBuf,
     },
+    /// Comprehend a mission, generate each task's strategies and schedule them for one scene.
+    Plan {
+        /// The mission file (checked with everything it imports).
+        file: PathBuf,
+        /// A `dexter-scene/1` file: robots and the features found (default: the fleet at its
+        /// starts and the world's known features).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// `rules` (the mission's declared strategies), `replay:CASSETTE.json` (a recorded
+        /// session) or a provider plugin `FILE.wasm`.
+        #[arg(long, default_value = "rules")]
+        llm: String,
+        /// What to print: the layered DAG or the plan.
+        #[arg(long, value_enum, default_value = "plan")]
+        emit: plan::PlanEmit,
+        /// `text` or `json`; the layered DAG also as `dot` or `mermaid`.
+        #[arg(long, value_enum, default_value = "text")]
+        format: OutputFormat,
+        /// Seconds the scheduler may search.
+        #[arg(long, default_value_t = 5.0)]
+        time_limit: f64,
+        /// Seed of the scheduler's randomised search.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Ask all four stages in one prompt (the paper's published code).
+        #[arg(long)]
+        one_shot: bool,
+        /// Stages to leave out (ablation), comma-separated.
+        #[arg(long, value_enum, value_delimiter = ',')]
+        skip: Vec<plan::SkipStage>,
+        /// Answers to the JSON stage before falling back to the declared strategies.
+        #[arg(long, default_value_t = 3)]
+        max_answers: u32,
+        /// Print the generation log and per-stage counts on stderr.
+        #[arg(long)]
+        log: bool,
+    },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
         /// The code; `all` lists every code.
@@ -128,7 +169,7 @@ enum AutomatonEmit {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum OutputFormat {
+pub enum OutputFormat {
     /// Readable text; HOA v1 for automata.
     Text,
     Json,
@@ -171,6 +212,21 @@ fn main() -> ExitCode {
             })
         }
         Command::Validate { instance, solution } => schedule::validate(&instance, &solution),
+        Command::Plan { file, scene, llm, emit, format, time_limit, seed, one_shot, skip, max_answers, log } => {
+            let args = plan::PlanArgs {
+                scene: scene.as_deref(),
+                llm: &llm,
+                emit,
+                format,
+                time_limit,
+                seed,
+                one_shot,
+                skip: &skip,
+                max_answers,
+                log,
+            };
+            with_model(&file, |model, sources| plan::plan(model, sources, &args))
+        }
     }
 }
 
@@ -213,7 +269,9 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
 
 /// Checks the mission like `check` (diagnostics on stderr, same exit
 /// codes), then prints the requested form on stdout.
-fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
+/// Checks one mission like `check` (diagnostics on stderr, exit 2 when
+/// unreadable, 1 with errors), then hands its model to `then`.
+fn with_model(file: &Path, then: impl FnOnce(&Model, &SourceMap) -> ExitCode) -> ExitCode {
     let outcome = dexter_compiler::check_files(&DiskFileSystem, &[file.to_path_buf()]);
     let sources = &outcome.workspace.sources;
     if let Some(unreadable) = outcome.unreadable.first() {
@@ -227,6 +285,14 @@ fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
         eprintln!("{}", report::summary(&outcome.diagnostics, sources.len(), 0));
         return ExitCode::from(1);
     };
+    then(model, sources)
+}
+
+fn compile(file: &Path, emit: Emit, format: OutputFormat) -> ExitCode {
+    with_model(file, |model, sources| compile_model(model, sources, emit, format))
+}
+
+fn compile_model(model: &Model, sources: &SourceMap, emit: Emit, format: OutputFormat) -> ExitCode {
     let form = match format {
         OutputFormat::Text => Some(compile::AutomatonForm::Hoa),
         OutputFormat::Dot => Some(compile::AutomatonForm::Dot),

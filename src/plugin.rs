@@ -60,6 +60,17 @@ fn describe(host: &Host, path: &Path, probe: bool) -> Result<Vec<String>, Plugin
     Ok(lines)
 }
 
+/// An LLM provider plugin ready for calls (60 s per call), for `plan` and
+/// `draft`; the message names the plugin.
+pub fn llm_provider(path: &Path) -> Result<Box<dyn dexter_runtime::llm::LlmProvider>, String> {
+    let host = host().map_err(|e| e.to_string())?;
+    let plugin = Plugin::load(&host, path).map_err(|e| e.to_string())?;
+    let limits = Limits { deadline: std::time::Duration::from_secs(60), ..Limits::default() };
+    let sandbox = Sandbox::new(&host, &plugin, limits, BTreeMap::new()).map_err(|e| e.to_string())?;
+    let provider = PluginProvider::new(&plugin, sandbox).map_err(|e| e.to_string())?;
+    Ok(Box::new(provider))
+}
+
 pub fn check(path: &Path) -> ExitCode {
     let result = host().and_then(|host| describe(&host, path, true));
     match result {

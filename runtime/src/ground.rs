@@ -14,6 +14,8 @@
 //! A subtask without a target happens where its robot was (the subtask it
 //! follows), at the end place of its skill (`to K`), or at the task's
 //! feature.
+//! Skills are qualified by robot type ([`typed_skill`]), so the scheduler
+//! gives each subtask a robot of the type its strategy names.
 //! Task relations: the task DAG's precedences and exclusions between every
 //! pair of instances of the two types, and each `prioritize` between the
 //! instances whose features meet its conditions.
@@ -152,6 +154,13 @@ pub struct Grounding {
     pub unplanned: Vec<(TaskInstance, String)>,
 }
 
+/// A strategy names the robot type of each subtask, and `mrta-sched/1`
+/// only matches skills: so a skill is offered, and asked for, together with
+/// its robot type (`suppression_uav/spray_water`).
+pub fn typed_skill(robot_type: &str, skill: &str) -> String {
+    format!("{robot_type}/{skill}")
+}
+
 fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
@@ -172,7 +181,11 @@ pub fn ground(
                 id: r.id.clone(),
                 start: r.position,
                 speed: declared.speed,
-                skills: declared.skills.iter().map(|s| model.skills[s.0 as usize].name.clone()).collect(),
+                skills: declared
+                    .skills
+                    .iter()
+                    .map(|s| typed_skill(&declared.name, &model.skills[s.0 as usize].name))
+                    .collect(),
             })
         })
         .collect();
@@ -230,9 +243,9 @@ pub fn ground(
         for priority in &mission.priorities {
             let meets = |i: usize, class: &dexter_compiler::model::TaskClass| {
                 planned[i].task == class.task
-                    && planned[i]
-                        .feature
-                        .is_some_and(|f| class.condition.iter().all(|c| feature_meets(&site.features[f], c)))
+                    && planned[i].feature.map_or(class.condition.is_empty(), |f| {
+                        class.condition.iter().all(|c| feature_meets(&site.features[f], c))
+                    })
             };
             for a in (0..planned.len()).filter(|&a| meets(a, &priority.high)) {
                 for b in (0..planned.len()).filter(|&b| b != a && meets(b, &priority.low)) {
@@ -333,7 +346,7 @@ fn ground_strategy(
                 .enumerate()
                 .map(|(i, sub)| SubtaskSpec {
                     id: format!("{}/{}{}/{}", instance.name, index + 1, if suffix.is_empty() { String::new() } else { format!("[{}]", suffix.join(",")) }, sub.id),
-                    skill: sub.skill.clone(),
+                    skill: typed_skill(&sub.robot_type, &sub.skill),
                     duration: skill_of(&sub.skill).map_or(0.0, |k| k.duration),
                     location: locations[i].unwrap_or(anchor),
                     after: sub.after.clone(),

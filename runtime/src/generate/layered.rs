@@ -167,7 +167,7 @@ impl LayeredDag {
             }
             for s in strategies {
                 let Node::Strategy { index, description, .. } = &self.graph[s] else { continue };
-                let _ = writeln!(out, "  strategy {}: {description}", index + 1);
+                let _ = writeln!(out, "  strategy {}{}", index + 1, colon(description));
                 let subtasks = self.children(s, &Edge::Contains);
                 let edges = self.subtask_edges(s);
                 for n in subtasks {
@@ -260,7 +260,7 @@ impl LayeredDag {
             for s in self.strategies(t) {
                 let Node::Strategy { index, description, .. } = &self.graph[s] else { continue };
                 let _ = writeln!(out, "    subgraph cluster_s{} {{", s.index());
-                let _ = writeln!(out, "      label={};", quote(&format!("{}: {description}", index + 1)));
+                let _ = writeln!(out, "      label={};", quote(&format!("{}{}", index + 1, colon(description))));
                 for n in self.children(s, &Edge::Contains) {
                     let _ = writeln!(out, "      n{} [label={}];", n.index(), quote(&self.subtask_label(n)));
                 }
@@ -290,7 +290,7 @@ impl LayeredDag {
             let _ = writeln!(out, "  t{}([\"{}\"])", t.index(), mermaid(&format!("{task} [{}]", source_text(source))));
             for s in self.strategies(t) {
                 let Node::Strategy { index, description, .. } = &self.graph[s] else { continue };
-                let _ = writeln!(out, "  subgraph s{} [\"{}\"]", s.index(), mermaid(&format!("{task} {}: {description}", index + 1)));
+                let _ = writeln!(out, "  subgraph s{} [\"{}\"]", s.index(), mermaid(&format!("{task} {}{}", index + 1, colon(description))));
                 for n in self.children(s, &Edge::Contains) {
                     let _ = writeln!(out, "    n{}[\"{}\"]", n.index(), mermaid(&self.subtask_label(n)));
                 }
@@ -309,11 +309,15 @@ impl LayeredDag {
     }
 }
 
+fn colon(description: &str) -> String {
+    if description.is_empty() { String::new() } else { format!(": {description}") }
+}
+
 fn target_text(target: &Target) -> String {
     match target {
         Target::None => String::new(),
         Target::Instance => " at the task's feature".into(),
-        Target::Feature(kind) => format!(" at a {kind}"),
+        Target::Feature(kind) => format!(" at any {kind}"),
         Target::Position([x, y]) => format!(" at ({x}, {y})"),
     }
 }

@@ -22,6 +22,7 @@ pub mod layered;
 pub mod log;
 pub mod prompt;
 pub mod rules;
+pub mod scripted;
 pub mod session;
 pub mod stage;
 pub mod validate;

@@ -171,7 +171,7 @@ pub fn describe(strategy: &Strategy, parameter: Option<&str>) -> String {
             let target = match &s.target {
                 Target::None => String::new(),
                 Target::Instance => format!(" at the task's {}", parameter.unwrap_or("feature")),
-                Target::Feature(kind) => format!(" at a {kind}"),
+                Target::Feature(kind) => format!(" at any {kind}"),
                 Target::Position([x, y]) => format!(" at ({x}, {y})"),
             };
             let after = if s.after.is_empty() {
