@@ -1,0 +1,164 @@
+//! End-to-end tests of `dexterc plan` on the shipped missions and scenes:
+//! the layered DAG from the declared strategies and from a replayed model
+//! session, plans that the independent validator accepts, a model that
+//! cannot answer falling back, and clean errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+mod common;
+
+fn dexterc(args: &[&str]) -> Output {
+    common::dexterc_in(Path::new(env!("CARGO_MANIFEST_DIR")), args, &[])
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dexterc-plan-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const INDUSTRIAL: &str = "missions/industrial_emergency.dx";
+const ARCTIC: &str = "missions/arctic_protection.dx";
+const INDUSTRIAL_SCENE: &str = "missions/scenes/industrial_first_fires.json";
+const ARCTIC_SCENE: &str = "missions/scenes/arctic_first_zones.json";
+
+#[test]
+fn layered_dags_of_the_declared_strategies() {
+    for (mission, scene, name) in [(INDUSTRIAL, INDUSTRIAL_SCENE, "industrial"), (ARCTIC, ARCTIC_SCENE, "arctic")] {
+        let out = dexterc(&["plan", mission, "--scene", scene, "--emit", "layered-dag"]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        insta::assert_snapshot!(format!("plan_layered_{name}"), text(&out.stdout));
+    }
+    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--emit", "layered-dag", "--format", "json"]);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tasks: Vec<&str> = json["tasks"].as_array().unwrap().iter().map(|t| t["task"].as_str().unwrap()).collect();
+    // Nominal tasks and the rules the scene triggers; no spill, no fast fire.
+    assert_eq!(tasks, ["explore", "inspect", "report", "restore_power", "extinguish", "rescue", "seal_leak"]);
+    let relations = json["relations"].as_array().unwrap();
+    assert!(relations.iter().any(|r| r["from"] == "inspect" && r["to"] == "report" && r["kind"] == "precedence"));
+    for format in ["dot", "mermaid"] {
+        let out = dexterc(&["plan", ARCTIC, "--scene", ARCTIC_SCENE, "--emit", "layered-dag", "--format", format]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let first = text(&out.stdout).lines().next().unwrap_or("").to_string();
+        assert!(first.starts_with(if format == "dot" { "digraph" } else { "flowchart" }), "{first}");
+    }
+}
+
+/// The plan's instance and solution, checked by `dexterc validate`.
+fn validated_plan(mission: &str, scene: &str, llm: &str, name: &str) -> serde_json::Value {
+    let out = dexterc(&["plan", mission, "--scene", scene, "--llm", llm, "--format", "json", "--time-limit", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let dir = scratch(name);
+    let instance = dir.join("instance.json");
+    let solution = dir.join("solution.json");
+    std::fs::write(&instance, json["instance"].to_string()).unwrap();
+    std::fs::write(&solution, json["solution"].to_string()).unwrap();
+    let checked = dexterc(&["validate", instance.to_str().unwrap(), solution.to_str().unwrap()]);
+    assert!(checked.status.success(), "{}", text(&checked.stderr));
+    std::fs::remove_dir_all(&dir).unwrap();
+    json
+}
+
+#[test]
+fn plans_for_both_scenarios_pass_the_validator() {
+    let json = validated_plan(INDUSTRIAL, INDUSTRIAL_SCENE, "rules", "industrial");
+    let ids: Vec<&str> = json["instance"]["tasks"].as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap()).collect();
+    for expected in ["extinguish(fire_a)", "extinguish(fire_b)", "rescue(victim_a)", "rescue(victim_b)", "seal_leak(leak_a)"] {
+        assert!(ids.contains(&expected), "{expected} not in {ids:?}");
+    }
+    // The large fire is served before the small one (a `prioritize`).
+    let index = |id: &str| ids.iter().position(|t| *t == id).unwrap();
+    let precedences = json["instance"]["task_precedences"].as_array().unwrap();
+    assert!(precedences.iter().any(|p| p["before"] == index("extinguish(fire_a)") && p["after"] == index("extinguish(fire_b)")));
+    // Each subtask goes to a robot of the type its strategy names.
+    for robot in json["solution"]["robots"].as_array().unwrap() {
+        let id = robot["robot_id"].as_str().unwrap();
+        for entry in robot["schedule"].as_array().unwrap() {
+            let subtask = entry["subtask"].as_str().unwrap();
+            let skill = json["instance"]["tasks"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .flat_map(|t| t["strategies"].as_array().unwrap())
+                .flat_map(|s| s["subtasks"].as_array().unwrap())
+                .find(|s| s["id"] == subtask)
+                .map(|s| s["skill"].as_str().unwrap().to_string())
+                .unwrap();
+            let robot_type = skill.split('/').next().unwrap();
+            assert!(id.starts_with(robot_type), "{id} does {skill}");
+        }
+    }
+    let arctic = validated_plan(ARCTIC, ARCTIC_SCENE, "rules", "arctic");
+    assert!(arctic["solution"]["makespan"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn a_replayed_model_session_plans_with_the_models_strategies() {
+    let llm = "replay:runtime/tests/cassettes/industrial_four_stages.json";
+    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag", "--log"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("task extinguish(fire)  [model, answer 1]"), "{stdout}");
+    assert!(stdout.contains("two suppression drones fill and spray together"), "{stdout}");
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("extinguish [sequences]: answer 1 accepted"), "{stderr}");
+    assert!(stderr.contains("total"), "{stderr}");
+    validated_plan(INDUSTRIAL, INDUSTRIAL_SCENE, llm, "replayed");
+}
+
+#[test]
+fn a_model_without_answers_falls_back_to_the_declared_strategies() {
+    // The arctic session has no answer for the industrial prompts.
+    let llm = "replay:runtime/tests/cassettes/arctic_four_stages.json";
+    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("task extinguish(fire)  [declared, model failed]"));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("falling back to the declared strategies"), "{stderr}");
+    assert!(stderr.contains("has no answer for request"), "{stderr}");
+}
+
+#[test]
+fn bad_input_is_a_clear_message_and_no_panic() {
+    let dir = scratch("bad");
+    let scene = dir.join("scene.json");
+    std::fs::write(
+        &scene,
+        r#"{"format": "dexter-scene/1",
+            "robots": [{"id": "r1", "type": "fire_truck", "position": [1, 1]}],
+            "features": [{"id": "f1", "kind": "lava", "position": [1, 1]},
+                         {"id": "f2", "kind": "fire", "position": [100, 1], "attributes": {"size": "huge"}}]}"#,
+    )
+    .unwrap();
+    let scene = scene.to_str().unwrap();
+    let cases: [(&[&str], u8, &str); 8] = [
+        (&["plan", INDUSTRIAL, "--scene", "missing.json"], 2, "cannot read `missing.json`"),
+        (&["plan", INDUSTRIAL, "--scene", "Cargo.toml"], 2, "not a scene"),
+        (&["plan", INDUSTRIAL, "--scene", scene], 2, "unknown robot type `fire_truck`"),
+        (&["plan", INDUSTRIAL, "--llm", "gpt"], 2, "expected `rules`, `replay:CASSETTE.json`"),
+        (&["plan", INDUSTRIAL, "--llm", "replay:missing.json"], 2, "cannot read missing.json"),
+        (&["plan", INDUSTRIAL, "--llm", "missing.wasm"], 2, "plugin `missing` cannot be read"),
+        (&["plan", INDUSTRIAL, "--format", "dot"], 2, "`--emit plan` prints as text or json"),
+        (&["plan", "tests/diagnostics/cases/E0201_unknown_name.dx"], 1, "E0201"),
+    ];
+    for (args, code, message) in cases {
+        let out = dexterc(args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(i32::from(code)), "{args:?}: {stderr}");
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    // Every mistake of the scene at once.
+    let out = dexterc(&["plan", INDUSTRIAL, "--scene", scene]);
+    let stderr = text(&out.stderr);
+    for part in ["unknown feature kind `lava`", "outside the world", "attribute `size` is \"huge\", expected one of"] {
+        assert!(stderr.contains(part), "{part}: {stderr}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
