@@ -212,7 +212,19 @@ fn main() -> ExitCode {
             })
         }
         Command::Validate { instance, solution } => schedule::validate(&instance, &solution),
-        Command::Plan { file, scene, llm, emit, format, time_limit, seed, one_shot, skip, max_answers, log } => {
+        Command::Plan {
+            file,
+            scene,
+            llm,
+            emit,
+            format,
+            time_limit,
+            seed,
+            one_shot,
+            skip,
+            max_answers,
+            log,
+        } => {
             let args = plan::PlanArgs {
                 scene: scene.as_deref(),
                 llm: &llm,

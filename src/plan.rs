@@ -202,11 +202,19 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
         return Err((1, "no task of this scene can be planned".into()));
     }
     let problem = Problem::new(grounding.instance.clone()).map_err(|e| (1, format!("no plan: {e}")))?;
-    let options =
-        Options { time_limit: Duration::from_secs_f64(args.time_limit), seed: args.seed, ..Options::default() };
+    let options = Options {
+        time_limit: Duration::from_secs_f64(args.time_limit),
+        seed: args.seed,
+        ..Options::default()
+    };
     let outcome = solve(&problem, &options, |_| {}).map_err(|e| (1, format!("no plan: {e}")))?;
-    let solution =
-        SolutionFile::new(&problem, &outcome.plan, outcome.bound, outcome.status, outcome.elapsed.as_secs_f64());
+    let solution = SolutionFile::new(
+        &problem,
+        &outcome.plan,
+        outcome.bound,
+        outcome.status,
+        outcome.elapsed.as_secs_f64(),
+    );
     eprintln!(
         "plan: {} task instances, makespan {:.3} s, bound {:.3} s, gap {:.2}%, {:?}",
         grounding.tasks.len(),
@@ -269,10 +277,17 @@ fn plan_text(
         for entry in &robot.schedule {
             let subtask = problem.subtasks.iter().find(|s| s.id == entry.subtask);
             let (skill, at) = match subtask {
-                Some(s) => (problem.skills[s.skill].as_str(), format!(" at ({:.1}, {:.1})", s.location[0], s.location[1])),
+                Some(s) => (
+                    problem.skills[s.skill].as_str(),
+                    format!(" at ({:.1}, {:.1})", s.location[0], s.location[1]),
+                ),
                 None => ("", String::new()),
             };
-            let _ = writeln!(out, "    {:>8.2} - {:>8.2}  {skill}{at}  {}", entry.start, entry.end, entry.subtask);
+            let _ = writeln!(
+                out,
+                "    {:>8.2} - {:>8.2}  {skill}{at}  {}",
+                entry.start, entry.end, entry.subtask
+            );
         }
     }
     out

@@ -29,20 +29,35 @@ const ARCTIC_SCENE: &str = "missions/scenes/arctic_first_zones.json";
 
 #[test]
 fn layered_dags_of_the_declared_strategies() {
-    for (mission, scene, name) in [(INDUSTRIAL, INDUSTRIAL_SCENE, "industrial"), (ARCTIC, ARCTIC_SCENE, "arctic")] {
+    for (mission, scene, name) in
+        [(INDUSTRIAL, INDUSTRIAL_SCENE, "industrial"), (ARCTIC, ARCTIC_SCENE, "arctic")]
+    {
         let out = dexterc(&["plan", mission, "--scene", scene, "--emit", "layered-dag"]);
         assert!(out.status.success(), "{}", text(&out.stderr));
         insta::assert_snapshot!(format!("plan_layered_{name}"), text(&out.stdout));
     }
-    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--emit", "layered-dag", "--format", "json"]);
+    let out = dexterc(&[
+        "plan",
+        INDUSTRIAL,
+        "--scene",
+        INDUSTRIAL_SCENE,
+        "--emit",
+        "layered-dag",
+        "--format",
+        "json",
+    ]);
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let tasks: Vec<&str> = json["tasks"].as_array().unwrap().iter().map(|t| t["task"].as_str().unwrap()).collect();
+    let tasks: Vec<&str> =
+        json["tasks"].as_array().unwrap().iter().map(|t| t["task"].as_str().unwrap()).collect();
     // Nominal tasks and the rules the scene triggers; no spill, no fast fire.
     assert_eq!(tasks, ["explore", "inspect", "report", "restore_power", "extinguish", "rescue", "seal_leak"]);
     let relations = json["relations"].as_array().unwrap();
-    assert!(relations.iter().any(|r| r["from"] == "inspect" && r["to"] == "report" && r["kind"] == "precedence"));
+    assert!(
+        relations.iter().any(|r| r["from"] == "inspect" && r["to"] == "report" && r["kind"] == "precedence")
+    );
     for format in ["dot", "mermaid"] {
-        let out = dexterc(&["plan", ARCTIC, "--scene", ARCTIC_SCENE, "--emit", "layered-dag", "--format", format]);
+        let out =
+            dexterc(&["plan", ARCTIC, "--scene", ARCTIC_SCENE, "--emit", "layered-dag", "--format", format]);
         assert!(out.status.success(), "{}", text(&out.stderr));
         let first = text(&out.stdout).lines().next().unwrap_or("").to_string();
         assert!(first.starts_with(if format == "dot" { "digraph" } else { "flowchart" }), "{first}");
@@ -51,7 +66,8 @@ fn layered_dags_of_the_declared_strategies() {
 
 /// The plan's instance and solution, checked by `dexterc validate`.
 fn validated_plan(mission: &str, scene: &str, llm: &str, name: &str) -> serde_json::Value {
-    let out = dexterc(&["plan", mission, "--scene", scene, "--llm", llm, "--format", "json", "--time-limit", "1"]);
+    let out =
+        dexterc(&["plan", mission, "--scene", scene, "--llm", llm, "--format", "json", "--time-limit", "1"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let dir = scratch(name);
@@ -68,14 +84,25 @@ fn validated_plan(mission: &str, scene: &str, llm: &str, name: &str) -> serde_js
 #[test]
 fn plans_for_both_scenarios_pass_the_validator() {
     let json = validated_plan(INDUSTRIAL, INDUSTRIAL_SCENE, "rules", "industrial");
-    let ids: Vec<&str> = json["instance"]["tasks"].as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap()).collect();
-    for expected in ["extinguish(fire_a)", "extinguish(fire_b)", "rescue(victim_a)", "rescue(victim_b)", "seal_leak(leak_a)"] {
+    let ids: Vec<&str> =
+        json["instance"]["tasks"].as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap()).collect();
+    for expected in [
+        "extinguish(fire_a)",
+        "extinguish(fire_b)",
+        "rescue(victim_a)",
+        "rescue(victim_b)",
+        "seal_leak(leak_a)",
+    ] {
         assert!(ids.contains(&expected), "{expected} not in {ids:?}");
     }
     // The large fire is served before the small one (a `prioritize`).
     let index = |id: &str| ids.iter().position(|t| *t == id).unwrap();
     let precedences = json["instance"]["task_precedences"].as_array().unwrap();
-    assert!(precedences.iter().any(|p| p["before"] == index("extinguish(fire_a)") && p["after"] == index("extinguish(fire_b)")));
+    assert!(
+        precedences
+            .iter()
+            .any(|p| p["before"] == index("extinguish(fire_a)") && p["after"] == index("extinguish(fire_b)"))
+    );
     // Each subtask goes to a robot of the type its strategy names.
     for robot in json["solution"]["robots"].as_array().unwrap() {
         let id = robot["robot_id"].as_str().unwrap();
@@ -101,7 +128,17 @@ fn plans_for_both_scenarios_pass_the_validator() {
 #[test]
 fn a_replayed_model_session_plans_with_the_models_strategies() {
     let llm = "replay:runtime/tests/cassettes/industrial_four_stages.json";
-    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag", "--log"]);
+    let out = dexterc(&[
+        "plan",
+        INDUSTRIAL,
+        "--scene",
+        INDUSTRIAL_SCENE,
+        "--llm",
+        llm,
+        "--emit",
+        "layered-dag",
+        "--log",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
     assert!(stdout.contains("task extinguish(fire)  [model, answer 1]"), "{stdout}");
@@ -116,7 +153,8 @@ fn a_replayed_model_session_plans_with_the_models_strategies() {
 fn a_model_without_answers_falls_back_to_the_declared_strategies() {
     // The arctic session has no answer for the industrial prompts.
     let llm = "replay:runtime/tests/cassettes/arctic_four_stages.json";
-    let out = dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag"]);
+    let out =
+        dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(text(&out.stdout).contains("task extinguish(fire)  [declared, model failed]"));
     let stderr = text(&out.stderr);
@@ -157,7 +195,9 @@ fn bad_input_is_a_clear_message_and_no_panic() {
     // Every mistake of the scene at once.
     let out = dexterc(&["plan", INDUSTRIAL, "--scene", scene]);
     let stderr = text(&out.stderr);
-    for part in ["unknown feature kind `lava`", "outside the world", "attribute `size` is \"huge\", expected one of"] {
+    for part in
+        ["unknown feature kind `lava`", "outside the world", "attribute `size` is \"huge\", expected one of"]
+    {
         assert!(stderr.contains(part), "{part}: {stderr}");
     }
     std::fs::remove_dir_all(&dir).unwrap();

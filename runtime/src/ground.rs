@@ -100,7 +100,8 @@ fn atoms_of(formula: &Formula, out: &mut Vec<(TaskId, Vec<String>)>) {
 fn bindings<'a>(site: &Site, observations: &'a [(String, String)]) -> Vec<BTreeMap<&'a str, usize>> {
     let mut all = vec![BTreeMap::new()];
     for (kind, var) in observations {
-        let candidates: Vec<usize> = (0..site.features.len()).filter(|&i| site.features[i].kind == *kind).collect();
+        let candidates: Vec<usize> =
+            (0..site.features.len()).filter(|&i| site.features[i].kind == *kind).collect();
         all = all
             .into_iter()
             .flat_map(|b| {
@@ -193,7 +194,10 @@ pub fn ground(
         [0.0, 0.0]
     } else {
         let n = robots.len() as f64;
-        [robots.iter().map(|r| r.start[0]).sum::<f64>() / n, robots.iter().map(|r| r.start[1]).sum::<f64>() / n]
+        [
+            robots.iter().map(|r| r.start[0]).sum::<f64>() / n,
+            robots.iter().map(|r| r.start[1]).sum::<f64>() / n,
+        ]
     };
     let mut specs = Vec::new();
     let mut planned = Vec::new();
@@ -295,9 +299,11 @@ fn ground_strategy(
     }
     let mut choices: Vec<Vec<(String, usize)>> = vec![Vec::new()];
     for kind in &kinds {
-        let mut near: Vec<usize> = (0..site.features.len()).filter(|&i| site.features[i].kind == *kind).collect();
+        let mut near: Vec<usize> =
+            (0..site.features.len()).filter(|&i| site.features[i].kind == *kind).collect();
         near.sort_by(|&a, &b| {
-            distance(site.features[a].position, anchor).total_cmp(&distance(site.features[b].position, anchor))
+            distance(site.features[a].position, anchor)
+                .total_cmp(&distance(site.features[b].position, anchor))
         });
         near.truncate(NEAREST);
         choices = choices
@@ -345,7 +351,13 @@ fn ground_strategy(
                 .iter()
                 .enumerate()
                 .map(|(i, sub)| SubtaskSpec {
-                    id: format!("{}/{}{}/{}", instance.name, index + 1, if suffix.is_empty() { String::new() } else { format!("[{}]", suffix.join(",")) }, sub.id),
+                    id: format!(
+                        "{}/{}{}/{}",
+                        instance.name,
+                        index + 1,
+                        if suffix.is_empty() { String::new() } else { format!("[{}]", suffix.join(",")) },
+                        sub.id
+                    ),
                     skill: typed_skill(&sub.robot_type, &sub.skill),
                     duration: skill_of(&sub.skill).map_or(0.0, |k| k.duration),
                     location: locations[i].unwrap_or(anchor),
@@ -353,7 +365,11 @@ fn ground_strategy(
                     same_robot_as: sub.same_robot_as.into_iter().collect(),
                 })
                 .collect();
-            let label = if strategy.description.is_empty() { format!("strategy {}", index + 1) } else { strategy.description.clone() };
+            let label = if strategy.description.is_empty() {
+                format!("strategy {}", index + 1)
+            } else {
+                strategy.description.clone()
+            };
             let id = if suffix.is_empty() { label } else { format!("{label} [{}]", suffix.join(", ")) };
             StrategySpec { id, subtasks }
         })

@@ -197,10 +197,9 @@ impl Scene {
                 Some(declared) => {
                     for (name, value) in &feature.attributes {
                         match declared.attributes.iter().find(|a| &a.name == name) {
-                            None => errors.push(format!(
-                                "{what}: `{}` has no attribute `{name}`",
-                                feature.kind
-                            )),
+                            None => {
+                                errors.push(format!("{what}: `{}` has no attribute `{name}`", feature.kind))
+                            }
                             Some(attribute) => {
                                 if let Err(expected) = value_fits(&attribute.ty, value) {
                                     errors.push(format!(
@@ -255,7 +254,9 @@ fn attribute_json(value: &dexter_compiler::model::AttributeValue) -> serde_json:
     use dexter_compiler::model::AttributeValue;
     match value {
         AttributeValue::Bool(b) => serde_json::Value::Bool(*b),
-        AttributeValue::Number(n) => serde_json::Number::from_f64(*n).map_or(serde_json::Value::Null, Into::into),
+        AttributeValue::Number(n) => {
+            serde_json::Number::from_f64(*n).map_or(serde_json::Value::Null, Into::into)
+        }
         AttributeValue::Variant(v) => serde_json::Value::String(v.clone()),
     }
 }

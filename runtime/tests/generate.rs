@@ -115,7 +115,8 @@ fn four_stages_give_valid_layered_dags_for_both_scenarios() {
         let model = model(mission);
         let site = site(&model, scene);
         let tasks = scene_tasks(&model, &site);
-        let mut generator = Generator::with_provider(&model, provider(cassette, good_model(&model)), Config::default());
+        let mut generator =
+            Generator::with_provider(&model, provider(cassette, good_model(&model)), Config::default());
         let generated = generator.generate(&site, &tasks);
         let kinds = site.kinds();
         for (result, &task) in generated.iter().zip(&tasks) {
@@ -123,7 +124,10 @@ fn four_stages_give_valid_layered_dags_for_both_scenarios() {
             let declared = rules::strategies(&model, task, &kinds);
             if result.task == "extinguish" {
                 assert_eq!(result.strategies.len(), declared.len() + 1);
-                assert_eq!(result.strategies.last().unwrap().description, "two suppression drones fill and spray together");
+                assert_eq!(
+                    result.strategies.last().unwrap().description,
+                    "two suppression drones fill and spray together"
+                );
             } else {
                 assert_eq!(result.strategies, declared, "{}", result.task);
             }
@@ -176,7 +180,8 @@ fn repaired(
         fn complete(
             &mut self,
             request: &Request,
-        ) -> Result<Result<dexter_runtime::llm::Completion, LlmError>, dexter_runtime::llm::ProviderError> {
+        ) -> Result<Result<dexter_runtime::llm::Completion, LlmError>, dexter_runtime::llm::ProviderError>
+        {
             self.sent.push(request.clone());
             self.inner.complete(request)
         }
@@ -244,7 +249,10 @@ fn a_hallucinated_skill_is_sent_back_and_repaired() {
         "industrial_repair_skill",
         |good| edit(good, |a| a.strategies[0].subtasks[0].skill = "teleport_victim".into()),
     );
-    assert_eq!(errors, ["strategy 1, subtask `lift`: unknown skill `teleport_victim`; no robot of the fleet has it"]);
+    assert_eq!(
+        errors,
+        ["strategy 1, subtask `lift`: unknown skill `teleport_victim`; no robot of the fleet has it"]
+    );
     sent_back(&sent, &errors);
 }
 
@@ -280,7 +288,10 @@ fn a_wrong_robot_type_is_sent_back_and_repaired() {
         |good| edit(good, |a| a.strategies[0].subtasks[0].robot_type = "heavy_ugv".into()),
     );
     assert_eq!(errors.len(), 1, "{errors:?}");
-    assert!(errors[0].contains("robot type `heavy_ugv` cannot do `survey`; the types that can are"), "{errors:?}");
+    assert!(
+        errors[0].contains("robot type `heavy_ugv` cannot do `survey`; the types that can are"),
+        "{errors:?}"
+    );
     sent_back(&sent, &errors);
 }
 
@@ -301,7 +312,11 @@ fn a_model_that_keeps_failing_ends_on_the_rules_provider() {
     let mut generator =
         Generator::with_provider(&model, provider("industrial_keeps_failing", script), Config::default());
     let result = generator.generate_task(&site, extinguish);
-    assert!(matches!(&result.source, Source::Fallback { reason } if reason.contains("3 attempts")), "{:?}", result.source);
+    assert!(
+        matches!(&result.source, Source::Fallback { reason } if reason.contains("3 attempts")),
+        "{:?}",
+        result.source
+    );
     assert_eq!(result.strategies, rules::strategies(&model, extinguish, &site.kinds()));
     let rejected = generator.log().iter().filter(|e| matches!(e.event, LogEvent::Invalid { .. })).count();
     assert_eq!(rejected, 3);
@@ -318,11 +333,19 @@ fn provider_failures_fall_back_with_the_reason_logged() {
     let refusing = Scripted::new(|_: &Request| Err(LlmError::RateLimited(500)));
     let mut generator = Generator::with_provider(&model, Box::new(refusing), Config::default());
     let result = generator.generate_task(&site, explore);
-    assert!(matches!(&result.source, Source::Fallback { reason } if reason.contains("rate limited")), "{:?}", result.source);
+    assert!(
+        matches!(&result.source, Source::Fallback { reason } if reason.contains("rate limited")),
+        "{:?}",
+        result.source
+    );
     let empty = Replay::new("empty", dexter_runtime::llm::cassette::Cassette::default());
     let mut generator = Generator::with_provider(&model, Box::new(empty), Config::default());
     let result = generator.generate_task(&site, explore);
-    assert!(matches!(&result.source, Source::Fallback { reason } if reason.contains("no answer")), "{:?}", result.source);
+    assert!(
+        matches!(&result.source, Source::Fallback { reason } if reason.contains("no answer")),
+        "{:?}",
+        result.source
+    );
     assert_eq!(result.strategies.len(), 2);
 }
 
@@ -376,7 +399,8 @@ fn the_rules_provider_gives_the_declared_strategies_the_scene_allows() {
             });
         }
         let kinds: BTreeSet<&str> = everything.kinds();
-        let total: usize = (0..model.tasks.len()).map(|t| rules::strategies(&model, TaskId(t as u32), &kinds).len()).sum();
+        let total: usize =
+            (0..model.tasks.len()).map(|t| rules::strategies(&model, TaskId(t as u32), &kinds).len()).sum();
         assert_eq!(total, strategy_blocks(mission), "{mission}");
     }
 }
@@ -397,6 +421,13 @@ fn unchanged_inputs_skip_every_stage_and_a_new_kind_asks_again() {
     assert_eq!(generator.generate_task(&site, extinguish), first);
     assert_eq!(generator.stats().queries(), 4);
     assert_eq!(generator.stats().stages[&Stage::Context].skipped, 1);
+    // A new kind that no subtask of this task could go to (another task's
+    // hazard) changes none of its prompts either.
+    let mut spill = site.features.iter().find(|f| f.kind == "fire").unwrap().clone();
+    (spill.id, spill.kind) = ("spill_z".into(), "chemical_spill".into());
+    site.features.push(spill);
+    assert_eq!(generator.generate_task(&site, extinguish), first);
+    assert_eq!(generator.stats().queries(), 4);
     // Sand found: a new kind, so every stage is asked again (stage II's
     // standing policy is now the tuned one).
     let sand = dexter_runtime::scene::SiteFeature {
@@ -429,7 +460,11 @@ fn ablations_and_one_shot_ask_only_their_stages() {
     let rescue = task(&model, "rescue");
     let script = |request: &Request| scripted::declared_answer(&model, request);
     let config = Config {
-        ablation: dexter_runtime::generate::Ablation { skip_context: true, skip_meta_policy: true, skip_guide: false },
+        ablation: dexter_runtime::generate::Ablation {
+            skip_context: true,
+            skip_meta_policy: true,
+            skip_guide: false,
+        },
         ..Config::default()
     };
     let mut ablated = Generator::with_provider(&model, Box::new(Scripted::new(script)), config);

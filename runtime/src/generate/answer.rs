@@ -48,7 +48,8 @@ pub enum AnswerTarget {
 /// line and column, worded for the model to act on.
 pub fn parse(text: &str) -> Result<Answer, String> {
     let body = unfence(text.trim());
-    serde_json::from_str::<Answer>(body).map_err(|e| format!("the answer is not JSON of the requested form: {e}"))
+    serde_json::from_str::<Answer>(body)
+        .map_err(|e| format!("the answer is not JSON of the requested form: {e}"))
 }
 
 fn unfence(text: &str) -> &str {

@@ -92,7 +92,10 @@ impl LayeredDag {
         }
         for relation in relations {
             let find = |name: &str| {
-                dag.tasks.iter().copied().find(|&n| matches!(&dag.graph[n], Node::Task { task, .. } if task == name))
+                dag.tasks
+                    .iter()
+                    .copied()
+                    .find(|&n| matches!(&dag.graph[n], Node::Task { task, .. } if task == name))
             };
             if let (Some(a), Some(b)) = (find(&relation.from), find(&relation.to)) {
                 dag.graph.add_edge(a, b, Edge::Task(relation.kind.clone()));
@@ -177,7 +180,9 @@ impl LayeredDag {
                         .filter(|(_, b, kind)| *b == n && **kind == Edge::Before)
                         .map(|(a, _, _)| self.task_name(*a))
                         .collect();
-                    if let Some((a, _, _)) = edges.iter().find(|(_, b, kind)| *b == n && **kind == Edge::SameRobot) {
+                    if let Some((a, _, _)) =
+                        edges.iter().find(|(_, b, kind)| *b == n && **kind == Edge::SameRobot)
+                    {
                         let _ = write!(line, ", same robot as {}", self.task_name(*a));
                     }
                     if !after.is_empty() {
@@ -260,16 +265,24 @@ impl LayeredDag {
             for s in self.strategies(t) {
                 let Node::Strategy { index, description, .. } = &self.graph[s] else { continue };
                 let _ = writeln!(out, "    subgraph cluster_s{} {{", s.index());
-                let _ = writeln!(out, "      label={};", quote(&format!("{}{}", index + 1, colon(description))));
+                let _ =
+                    writeln!(out, "      label={};", quote(&format!("{}{}", index + 1, colon(description))));
                 for n in self.children(s, &Edge::Contains) {
                     let _ = writeln!(out, "      n{} [label={}];", n.index(), quote(&self.subtask_label(n)));
                 }
                 out.push_str("    }\n");
                 if let Some(first) = self.children(s, &Edge::Contains).first() {
-                    let _ = writeln!(out, "    t{} -> n{} [lhead=cluster_s{}, style=dotted];", t.index(), first.index(), s.index());
+                    let _ = writeln!(
+                        out,
+                        "    t{} -> n{} [lhead=cluster_s{}, style=dotted];",
+                        t.index(),
+                        first.index(),
+                        s.index()
+                    );
                 }
                 for (a, b, kind) in self.subtask_edges(s) {
-                    let style = if *kind == Edge::SameRobot { " [style=dashed, label=\"same robot\"]" } else { "" };
+                    let style =
+                        if *kind == Edge::SameRobot { " [style=dashed, label=\"same robot\"]" } else { "" };
                     let _ = writeln!(out, "    n{} -> n{}{style};", a.index(), b.index());
                 }
             }
@@ -287,10 +300,20 @@ impl LayeredDag {
         let mut out = String::from("flowchart TD\n");
         for &t in &self.tasks {
             let Node::Task { task, source, .. } = &self.graph[t] else { continue };
-            let _ = writeln!(out, "  t{}([\"{}\"])", t.index(), mermaid(&format!("{task} [{}]", source_text(source))));
+            let _ = writeln!(
+                out,
+                "  t{}([\"{}\"])",
+                t.index(),
+                mermaid(&format!("{task} [{}]", source_text(source)))
+            );
             for s in self.strategies(t) {
                 let Node::Strategy { index, description, .. } = &self.graph[s] else { continue };
-                let _ = writeln!(out, "  subgraph s{} [\"{}\"]", s.index(), mermaid(&format!("{task} {}{}", index + 1, colon(description))));
+                let _ = writeln!(
+                    out,
+                    "  subgraph s{} [\"{}\"]",
+                    s.index(),
+                    mermaid(&format!("{task} {}{}", index + 1, colon(description)))
+                );
                 for n in self.children(s, &Edge::Contains) {
                     let _ = writeln!(out, "    n{}[\"{}\"]", n.index(), mermaid(&self.subtask_label(n)));
                 }

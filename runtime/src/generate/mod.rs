@@ -29,7 +29,7 @@ pub mod validate;
 
 use serde::Serialize;
 
-pub use cache::{Stats, StageStats};
+pub use cache::{StageStats, Stats};
 pub use layered::LayeredDag;
 pub use log::{LogEntry, LogEvent};
 pub use session::{Ablation, Config, Generator};

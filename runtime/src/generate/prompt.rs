@@ -11,6 +11,7 @@ use std::fmt::Write;
 use dexter_compiler::model::{AttributeType, Feature, Model, Motion, Task, TaskId};
 
 use super::{Stage, Strategy, Target, rules};
+use crate::scene::Site;
 
 pub const CORE: &str = include_str!("../../prompts/core.md");
 pub const CONTEXT: &str = include_str!("../../prompts/context.md");
@@ -119,6 +120,24 @@ fn feature_line(model: &Model, kind: &str) -> String {
     }
 }
 
+/// The feature kinds found that a subtask of `task` could go to: its own
+/// feature's kind, every kind a skill must happen at or ends at (a
+/// resource such as water or sand), and every kind its declared strategies
+/// target. Another task's hazard (a victim, for `extinguish`) is left out,
+/// so finding one changes none of this task's prompts.
+pub fn relevant_kinds<'a>(model: &'a Model, task: TaskId, site: &'a Site) -> BTreeSet<&'a str> {
+    let declared = &model.tasks[task.0 as usize];
+    let mut relevant: BTreeSet<&str> = declared.params.iter().map(|(_, k)| k.as_str()).collect();
+    for skill in &model.skills {
+        relevant.extend(skill.at.as_deref());
+        relevant.extend(skill.to.as_deref());
+    }
+    for strategy in model.strategies.iter().filter(|s| s.task == task) {
+        relevant.extend(rules::required_kinds(strategy));
+    }
+    site.kinds().into_iter().filter(|k| relevant.contains(k)).collect()
+}
+
 /// The feature kinds found so far, sorted, with their descriptions.
 pub fn features(model: &Model, kinds: &BTreeSet<&str>) -> String {
     if kinds.is_empty() {
@@ -131,7 +150,10 @@ pub fn news(news: &[String]) -> String {
     if news.is_empty() {
         return "(none)".into();
     }
-    news.iter().map(|n| format!("- {}", n.split_whitespace().collect::<Vec<_>>().join(" "))).collect::<Vec<_>>().join("\n")
+    news.iter()
+        .map(|n| format!("- {}", n.split_whitespace().collect::<Vec<_>>().join(" ")))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// The task, its description and its parameter's feature kind.
@@ -145,7 +167,11 @@ pub fn task(model: &Model, task: &Task) -> String {
         let _ = write!(out, ": {d}");
     }
     for (var, kind) in &task.params {
-        let _ = write!(out, "\n`{var}` is one `{kind}`, the one this task instance is for:\n{}", feature_line(model, kind));
+        let _ = write!(
+            out,
+            "\n`{var}` is one `{kind}`, the one this task instance is for:\n{}",
+            feature_line(model, kind)
+        );
     }
     out
 }
@@ -204,7 +230,11 @@ pub fn declared_policy(model: &Model, task: TaskId) -> String {
                 format!("if {}", list.join(" and "))
             };
             let strategy = rules::convert(model, s);
-            let name = if strategy.description.is_empty() { String::new() } else { format!("{}: ", strategy.description) };
+            let name = if strategy.description.is_empty() {
+                String::new()
+            } else {
+                format!("{}: ", strategy.description)
+            };
             format!("{situation}, then {name}{}", describe(&strategy, parameter))
         })
         .collect();

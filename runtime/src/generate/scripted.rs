@@ -28,7 +28,11 @@ fn words(text: &str) -> u32 {
 
 impl<F: FnMut(&Request) -> Result<String, LlmError>> LlmProvider for Scripted<F> {
     fn info(&mut self) -> Result<ProviderInfo, ProviderError> {
-        Ok(ProviderInfo { name: "scripted".into(), version: env!("CARGO_PKG_VERSION").into(), models: vec![] })
+        Ok(ProviderInfo {
+            name: "scripted".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            models: vec![],
+        })
     }
 
     /// Tokens are counted as words, so the counts are stable.

@@ -3,8 +3,8 @@
 //! ([`Generator::messages`]); the repair loop of the JSON stage; the
 //! fallback to the rules provider; the cache, the counts and the log.
 //!
-//! A task whose inputs (feature kinds found, news) did not change since its
-//! last accepted generation is not asked again. The meta policy a run tunes
+//! A task whose inputs (the feature kinds found that matter to it, news)
+//! did not change since its last accepted generation is not asked again. The meta policy a run tunes
 //! becomes the standing policy of the task's next run, as in the paper.
 
 use std::collections::{BTreeSet, HashMap};
@@ -99,7 +99,11 @@ impl<'a> Generator<'a> {
         }
     }
 
-    pub fn with_provider(model: &'a Model, provider: Box<dyn LlmProvider + 'a>, config: Config) -> Generator<'a> {
+    pub fn with_provider(
+        model: &'a Model,
+        provider: Box<dyn LlmProvider + 'a>,
+        config: Config,
+    ) -> Generator<'a> {
         Generator { provider: Some(provider), config, ..Generator::rules(model) }
     }
 
@@ -117,7 +121,7 @@ impl<'a> Generator<'a> {
     }
 
     pub fn generate_task(&mut self, site: &Site, task: TaskId) -> TaskStrategies {
-        let kinds = site.kinds();
+        let kinds = prompt::relevant_kinds(self.model, task, site);
         let name = self.model.tasks[task.0 as usize].name.clone();
         if self.provider.is_none() {
             let result = rules::provide(self.model, task, &kinds, Source::Rules);
@@ -164,18 +168,22 @@ impl<'a> Generator<'a> {
             return vec![Stage::OneShot];
         }
         let a = self.config.ablation;
-        [(Stage::Context, a.skip_context), (Stage::MetaPolicy, a.skip_meta_policy), (Stage::Guide, a.skip_guide)]
-            .into_iter()
-            .filter(|(_, skip)| !skip)
-            .map(|(stage, _)| stage)
-            .chain([Stage::Sequences])
-            .collect()
+        [
+            (Stage::Context, a.skip_context),
+            (Stage::MetaPolicy, a.skip_meta_policy),
+            (Stage::Guide, a.skip_guide),
+        ]
+        .into_iter()
+        .filter(|(_, skip)| !skip)
+        .map(|(stage, _)| stage)
+        .chain([Stage::Sequences])
+        .collect()
     }
 
     /// The messages `stage` sends for `task`, given the earlier stages'
     /// outputs: the system message (role, mission, team) and the stage's.
     pub fn messages(&self, stage: Stage, site: &Site, task: TaskId, inputs: &StageInputs) -> Vec<Message> {
-        let kinds = site.kinds();
+        let kinds = prompt::relevant_kinds(self.model, task, site);
         let declared = &self.model.tasks[task.0 as usize];
         let features = prompt::features(self.model, &kinds);
         let news = prompt::news(&site.news);
@@ -209,7 +217,8 @@ impl<'a> Generator<'a> {
         kinds: &BTreeSet<&str>,
     ) -> Result<(Vec<Strategy>, u32, Option<String>), Failure> {
         let name = self.model.tasks[task.0 as usize].name.clone();
-        let mut inputs = StageInputs { standing_policy: self.standing_policy(task), ..StageInputs::default() };
+        let mut inputs =
+            StageInputs { standing_policy: self.standing_policy(task), ..StageInputs::default() };
         if self.config.one_shot {
             let messages = self.messages(Stage::OneShot, site, task, &inputs);
             let (strategies, answers) = self.ask_json(Stage::OneShot, &name, task, kinds, messages)?;
@@ -280,7 +289,8 @@ impl<'a> Generator<'a> {
                     let list = errors.iter().map(|e| format!("- {e}")).collect::<Vec<_>>().join("\n");
                     self.note(name, Some(stage), LogEvent::Invalid { answer, errors });
                     messages.push(Message::new(Role::Assistant, text));
-                    messages.push(Message::new(Role::User, prompt::render(prompt::REPAIR, &[("errors", &list)])));
+                    messages
+                        .push(Message::new(Role::User, prompt::render(prompt::REPAIR, &[("errors", &list)])));
                 }
             }
         }

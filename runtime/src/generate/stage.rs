@@ -19,7 +19,8 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 5] = [Stage::Context, Stage::MetaPolicy, Stage::Guide, Stage::Sequences, Stage::OneShot];
+    pub const ALL: [Stage; 5] =
+        [Stage::Context, Stage::MetaPolicy, Stage::Guide, Stage::Sequences, Stage::OneShot];
 
     pub fn name(self) -> &'static str {
         match self {

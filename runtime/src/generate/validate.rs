@@ -61,7 +61,9 @@ impl fmt::Display for AnswerError {
             Problem::UnknownRobotType { name, known } => {
                 write!(f, "unknown robot type `{name}`; the fleet has {}", names(known))
             }
-            Problem::UnknownSkill { name } => write!(f, "unknown skill `{name}`; no robot of the fleet has it"),
+            Problem::UnknownSkill { name } => {
+                write!(f, "unknown skill `{name}`; no robot of the fleet has it")
+            }
             Problem::SkillNotOfType { robot_type, skill, types_with_it } => write!(
                 f,
                 "robot type `{robot_type}` cannot do `{skill}`; the types that can are {}",
@@ -76,7 +78,9 @@ impl fmt::Display for AnswerError {
             Problem::WrongPlace { skill, place } => {
                 write!(f, "`{skill}` can only be done at a {place}, so its target must be `{place}`")
             }
-            Problem::DanglingDependency { id } => write!(f, "depends on `{id}`, which is not a subtask of this strategy"),
+            Problem::DanglingDependency { id } => {
+                write!(f, "depends on `{id}`, which is not a subtask of this strategy")
+            }
             Problem::SelfDependency => write!(f, "depends on itself"),
             Problem::DependencyCycle { through } => {
                 write!(f, "the dependencies form a cycle: {}", through.join(" -> "))
@@ -134,7 +138,13 @@ pub fn validate(
             let robot = model.robots.iter().find(|r| r.name == subtask.robot_type);
             let skill = model.skills.iter().position(|k| k.name == subtask.skill);
             if robot.is_none() {
-                push(id, Problem::UnknownRobotType { name: subtask.robot_type.clone(), known: robot_types.clone() });
+                push(
+                    id,
+                    Problem::UnknownRobotType {
+                        name: subtask.robot_type.clone(),
+                        known: robot_types.clone(),
+                    },
+                );
             }
             match skill {
                 None => push(id, Problem::UnknownSkill { name: subtask.skill.clone() }),
@@ -205,7 +215,8 @@ pub fn validate(
                 }
             }
             let mut same_robot_as = None;
-            if let Some(other) = subtask.same_robot_as.as_deref().filter(|o| !o.eq_ignore_ascii_case("none")) {
+            if let Some(other) = subtask.same_robot_as.as_deref().filter(|o| !o.eq_ignore_ascii_case("none"))
+            {
                 match index.get(other) {
                     None => push(id, Problem::DanglingSameRobot { id: other.to_string() }),
                     Some(&j) => {
