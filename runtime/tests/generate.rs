@@ -149,15 +149,15 @@ fn four_stages_give_valid_layered_dags_for_both_scenarios() {
 }
 
 /// One repair: the first stage IV answer is `bad` (of the declared
-/// answer), the second the declared one. Returns the result and the
-/// errors the first answer was rejected with.
+/// answer), the second the declared one. Checks that the errors went
+/// back to the model, and returns those the first answer was rejected with.
 fn repaired(
     mission: &str,
     scene: &str,
     task_name: &str,
     cassette: &str,
     bad: impl Fn(&str) -> String,
-) -> (TaskStrategies, Vec<String>, Vec<Request>) {
+) -> Vec<String> {
     let model = model(mission);
     let site = site(&model, scene);
     let task = task(&model, task_name);
@@ -208,7 +208,8 @@ fn repaired(
     assert_eq!(answers_of(&result), 2);
     let declared = rules::strategies(&model, task, &site.kinds());
     assert_eq!(result.strategies, declared);
-    (result, errors, sent)
+    sent_back(&sent, &errors);
+    errors
 }
 
 /// The errors went back to the model in the repair request.
@@ -228,7 +229,7 @@ fn edit(good: &str, f: impl FnOnce(&mut Answer)) -> String {
 
 #[test]
 fn a_malformed_answer_is_sent_back_and_repaired() {
-    let (_, errors, sent) = repaired(
+    let errors = repaired(
         "industrial_emergency.dx",
         "industrial_first_fires.json",
         "extinguish",
@@ -237,12 +238,11 @@ fn a_malformed_answer_is_sent_back_and_repaired() {
     );
     assert_eq!(errors.len(), 1);
     assert!(errors[0].starts_with("the answer is not JSON of the requested form"), "{errors:?}");
-    sent_back(&sent, &errors);
 }
 
 #[test]
 fn a_hallucinated_skill_is_sent_back_and_repaired() {
-    let (_, errors, sent) = repaired(
+    let errors = repaired(
         "industrial_emergency.dx",
         "industrial_first_fires.json",
         "rescue",
@@ -253,12 +253,11 @@ fn a_hallucinated_skill_is_sent_back_and_repaired() {
         errors,
         ["strategy 1, subtask `lift`: unknown skill `teleport_victim`; no robot of the fleet has it"]
     );
-    sent_back(&sent, &errors);
 }
 
 #[test]
 fn a_dependency_cycle_is_sent_back_and_repaired() {
-    let (_, errors, sent) = repaired(
+    let errors = repaired(
         "arctic_protection.dx",
         "arctic_first_zones.json",
         "decontaminate",
@@ -275,12 +274,11 @@ fn a_dependency_cycle_is_sent_back_and_repaired() {
     );
     assert_eq!(errors.len(), 1, "{errors:?}");
     assert!(errors[0].starts_with("strategy 1: the dependencies form a cycle: "), "{errors:?}");
-    sent_back(&sent, &errors);
 }
 
 #[test]
 fn a_wrong_robot_type_is_sent_back_and_repaired() {
-    let (_, errors, sent) = repaired(
+    let errors = repaired(
         "arctic_protection.dx",
         "arctic_first_zones.json",
         "explore",
@@ -292,7 +290,6 @@ fn a_wrong_robot_type_is_sent_back_and_repaired() {
         errors[0].contains("robot type `heavy_ugv` cannot do `survey`; the types that can are"),
         "{errors:?}"
     );
-    sent_back(&sent, &errors);
 }
 
 #[test]
