@@ -3,9 +3,11 @@
 //! R-posets, task DAG); `ltl` translates a formula; `schedule` and
 //! `validate` solve and check `mrta-sched/1` scheduling instances; `plugin`
 //! inspects WebAssembly plugins; `plan` generates a mission's strategies
-//! and schedules them for one scene; `explain` describes a diagnostic code.
+//! and schedules them for one scene; `draft` asks a model for a mission and
+//! keeps it only once it checks clean; `explain` describes a diagnostic code.
 
 mod compile;
+mod draft;
 mod plan;
 mod plugin;
 mod report;
@@ -127,6 +129,23 @@ enum Command {
         #[arg(long)]
         log: bool,
     },
+    /// Ask a model for a .dx mission over a fleet; diagnostics go back until it checks clean.
+    Draft {
+        /// The mission in the operator's words.
+        text: String,
+        /// The fleet file the mission imports.
+        #[arg(long)]
+        fleet: PathBuf,
+        /// `replay:CASSETTE.json` (a recorded session) or a provider plugin `FILE.wasm`.
+        #[arg(long)]
+        llm: String,
+        /// Where to write the checked mission (default: stdout, checked as `./draft.dx`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Answers before giving up (nothing is written then).
+        #[arg(long, default_value_t = 4)]
+        max_answers: u32,
+    },
     /// Explain a diagnostic code, for instance `dexterc explain E0201`.
     Explain {
         /// The code; `all` lists every code.
@@ -239,6 +258,13 @@ fn main() -> ExitCode {
             };
             with_model(&file, |model, sources| plan::plan(model, sources, &args))
         }
+        Command::Draft { text, fleet, llm, out, max_answers } => draft::draft(&draft::DraftArgs {
+            text: &text,
+            fleet: &fleet,
+            llm: &llm,
+            out: out.as_deref(),
+            max_answers,
+        }),
     }
 }
 

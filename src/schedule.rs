@@ -37,7 +37,7 @@ fn load_problem(path: &Path) -> Result<Problem, ExitCode> {
 
 /// Writes `text` to `path` through a temporary file beside it, so a reader
 /// never sees half a document.
-fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
+pub fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
     let temporary = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let written = std::fs::write(&temporary, text).and_then(|()| std::fs::rename(&temporary, path));

@@ -1,10 +1,12 @@
-//! The dexter runtime: what runs while a mission is under way. `generate`
+//! The dexter runtime: what runs while a mission is under way. `draft`
+//! (a natural-language mission to a checked `.dx` one), `generate`
 //! (subtask generation: the strategies of each task, from the mission's
 //! declared strategies or a language model in four checked stages),
 //! `scene` (what is known of the site), `ground` (a layered DAG and a scene
 //! to a scheduling problem) and `schedule` (strategy choice, assignment and
 //! timing of subtasks).
 
+pub mod draft;
 pub mod generate;
 pub mod ground;
 pub mod scene;

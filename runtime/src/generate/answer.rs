@@ -52,7 +52,8 @@ pub fn parse(text: &str) -> Result<Answer, String> {
         .map_err(|e| format!("the answer is not JSON of the requested form: {e}"))
 }
 
-fn unfence(text: &str) -> &str {
+/// The text inside a Markdown code fence, or the text itself.
+pub fn unfence(text: &str) -> &str {
     let Some(rest) = text.strip_prefix("```") else {
         return text;
     };
