@@ -123,6 +123,19 @@ fn plans_for_both_scenarios_pass_the_validator() {
     }
     let arctic = validated_plan(ARCTIC, ARCTIC_SCENE, "rules", "arctic");
     assert!(arctic["solution"]["makespan"].as_f64().unwrap() > 0.0);
+    // Later, with a sand heap and fewer robots (the scene lists them).
+    let sand = validated_plan(INDUSTRIAL, "missions/scenes/industrial_sand_found.json", "rules", "sand");
+    let robots = sand["instance"]["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 6);
+    let fire = &sand["instance"]["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["id"] == "extinguish(fire_c)")
+        .unwrap();
+    let strategies: Vec<&str> =
+        fire["strategies"].as_array().unwrap().iter().map(|s| s["id"].as_str().unwrap()).collect();
+    assert!(strategies.contains(&"smother with sand [sand_a]"), "{strategies:?}");
 }
 
 #[test]

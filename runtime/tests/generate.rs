@@ -509,3 +509,90 @@ fn prompts_carry_the_fleet_the_features_and_the_earlier_stages() {
     let sequences = &generator.messages(Stage::Sequences, &site, extinguish, &inputs)[1].content;
     assert!(sequences.contains("<stage III output>") && sequences.contains("\"strategies\""));
 }
+
+/// Every kind of mistake in an answer, each reported once, all together.
+#[test]
+fn every_kind_of_invalid_answer_is_reported() {
+    use dexter_runtime::generate::validate::{Problem, validate};
+    let model = model("industrial_emergency.dx");
+    let site = site(&model, "industrial_first_fires.json");
+    let extinguish = task(&model, "extinguish");
+    let declared = &model.tasks[extinguish.0 as usize];
+    let text = r#"{"strategies": [
+        {"description": "everything wrong", "subtasks": [
+            {"id": "a", "robot_type": "fire_truck", "skill": "spray_water", "target": "fire", "same_robot_as": null, "dependencies": []},
+            {"id": "b", "robot_type": "suppression_uav", "skill": "refill_water", "target": "lava", "same_robot_as": null, "dependencies": ["zz"]},
+            {"id": "c", "robot_type": "suppression_uav", "skill": "refill_water", "target": "sand_heap", "same_robot_as": "nobody", "dependencies": ["c"]},
+            {"id": "d", "robot_type": "manipulation_uav", "skill": "spray_water", "target": "fire", "same_robot_as": "b", "dependencies": []},
+            {"id": "d", "robot_type": "suppression_uav", "skill": "refill_water", "target": "fire", "same_robot_as": null, "dependencies": []}]},
+        {"description": "empty", "subtasks": []}]}"#;
+    let answer = answer::parse(text).unwrap();
+    let errors = validate(&answer, &model, declared, &site.kinds()).unwrap_err();
+    let problems: Vec<(Option<usize>, Option<&str>, &Problem)> =
+        errors.iter().map(|e| (e.strategy, e.subtask.as_deref(), &e.problem)).collect();
+    let has = |s: usize, id: Option<&str>, f: &dyn Fn(&Problem) -> bool| {
+        assert!(problems.iter().any(|(a, b, p)| *a == Some(s) && *b == id && f(p)), "{s} {id:?}: {errors:#?}")
+    };
+    has(1, Some("a"), &|p| matches!(p, Problem::UnknownRobotType { name, .. } if name == "fire_truck"));
+    has(1, Some("b"), &|p| matches!(p, Problem::UnknownFeature { name, .. } if name == "lava"));
+    has(1, Some("b"), &|p| matches!(p, Problem::WrongPlace { place, .. } if place == "water_reservoir"));
+    has(1, Some("b"), &|p| matches!(p, Problem::DanglingDependency { id } if id == "zz"));
+    has(1, Some("c"), &|p| matches!(p, Problem::FeatureNotFound { name } if name == "sand_heap"));
+    has(1, Some("c"), &|p| matches!(p, Problem::DanglingSameRobot { id } if id == "nobody"));
+    has(1, Some("c"), &|p| *p == Problem::SelfDependency);
+    has(
+        1,
+        Some("d"),
+        &|p| matches!(p, Problem::SkillNotOfType { robot_type, .. } if robot_type == "manipulation_uav"),
+    );
+    has(
+        1,
+        Some("d"),
+        &|p| matches!(p, Problem::SameRobotAcrossTypes { other_type, .. } if other_type == "suppression_uav"),
+    );
+    has(1, Some("d"), &|p| *p == Problem::DuplicateId);
+    has(2, None, &|p| *p == Problem::NoSubtasks);
+    assert_eq!(errors.len(), 13, "{errors:#?}");
+    let none = answer::parse(r#"{"strategies": []}"#).unwrap();
+    let errors = validate(&none, &model, declared, &site.kinds()).unwrap_err();
+    assert_eq!(errors[0].to_string(), "the answer has no strategies");
+}
+
+/// Which task instances a scene calls for: rule conditions are evaluated
+/// on the features' attributes, and an attribute left out meets none.
+#[test]
+fn rules_whose_conditions_hold_give_task_instances() {
+    use dexter_runtime::ground::instances;
+    use dexter_runtime::scene::SiteFeature;
+    let model = model("industrial_emergency.dx");
+    let mut site = Site::initial(&model);
+    let mut add = |id: &str, kind: &str, attributes: &str| {
+        site.features.push(SiteFeature {
+            id: id.into(),
+            kind: kind.into(),
+            position: [10.0, 10.0],
+            attributes: serde_json::from_str(attributes).unwrap(),
+            known: false,
+        })
+    };
+    add("small_spill", "chemical_spill", r#"{"radius": 1.0}"#);
+    add("big_spill", "chemical_spill", r#"{"radius": 3.0}"#);
+    add("slow_fire", "fire", r#"{"size": "small", "spread": 0.1}"#);
+    add("unknown_spill", "chemical_spill", "{}");
+    let names =
+        |site: &Site| -> Vec<String> { instances(&model, site, &[]).into_iter().map(|i| i.name).collect() };
+    assert_eq!(names(&site), ["extinguish(slow_fire)", "contain_spill(big_spill)"]);
+    let mut fast = site.clone();
+    fast.features.push(SiteFeature {
+        id: "fast_fire".into(),
+        kind: "fire".into(),
+        position: [1.0, 1.0],
+        attributes: serde_json::from_str(r#"{"spread": 0.5}"#).unwrap(),
+        known: false,
+    });
+    // A fast fire makes cooling the tank farm a goal too.
+    assert_eq!(
+        names(&fast),
+        ["cool_tank_farm", "extinguish(slow_fire)", "extinguish(fast_fire)", "contain_spill(big_spill)"]
+    );
+}

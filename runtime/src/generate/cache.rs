@@ -66,19 +66,16 @@ impl Stats {
 
     /// One line per stage that did anything, and a total.
     pub fn to_text(&self) -> String {
+        let row = |name: &str, s: &StageStats| {
+            format!(
+                "{name:<12} {:>8} {:>7} {:>8} {:>8}+{:<8} {:>8.1}\n",
+                s.queries, s.cache_hits, s.skipped, s.prompt_tokens, s.completion_tokens, s.milliseconds
+            )
+        };
         let mut out = String::from("stage         queries  cached  skipped   tokens(in+out)      ms\n");
         let mut total = StageStats::default();
         for (stage, s) in &self.stages {
-            out.push_str(&format!(
-                "{:<12} {:>8} {:>7} {:>8} {:>8}+{:<8} {:>8.1}\n",
-                stage.name(),
-                s.queries,
-                s.cache_hits,
-                s.skipped,
-                s.prompt_tokens,
-                s.completion_tokens,
-                s.milliseconds
-            ));
+            out.push_str(&row(stage.name(), s));
             total.queries += s.queries;
             total.cache_hits += s.cache_hits;
             total.skipped += s.skipped;
@@ -86,16 +83,7 @@ impl Stats {
             total.completion_tokens += s.completion_tokens;
             total.milliseconds += s.milliseconds;
         }
-        out.push_str(&format!(
-            "{:<12} {:>8} {:>7} {:>8} {:>8}+{:<8} {:>8.1}\n",
-            "total",
-            total.queries,
-            total.cache_hits,
-            total.skipped,
-            total.prompt_tokens,
-            total.completion_tokens,
-            total.milliseconds
-        ));
+        out.push_str(&row("total", &total));
         out
     }
 }
