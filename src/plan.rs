@@ -169,6 +169,7 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
                 },
                 one_shot: args.one_shot,
                 max_answers: args.max_answers,
+                budget: model.policy.llm_budget,
                 ..Config::default()
             };
             Generator::with_provider(model, provider, config)

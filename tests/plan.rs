@@ -121,6 +121,12 @@ fn plans_for_both_scenarios_pass_the_validator() {
             assert!(id.starts_with(robot_type), "{id} does {skill}");
         }
     }
+    let out = dexterc(&["plan", ARCTIC, "--scene", ARCTIC_SCENE, "--time-limit", "0.5"]);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for line in ["strategies:", "  decontaminate(zone_a): ", "robots:", "  multi_uav_1:"] {
+        assert!(stdout.contains(line), "{line} not in {stdout}");
+    }
     let arctic = validated_plan(ARCTIC, ARCTIC_SCENE, "rules", "arctic");
     assert!(arctic["solution"]["makespan"].as_f64().unwrap() > 0.0);
     // Later, with a sand heap and fewer robots (the scene lists them).

@@ -596,3 +596,20 @@ fn rules_whose_conditions_hold_give_task_instances() {
         ["cool_tank_farm", "extinguish(slow_fire)", "extinguish(fast_fire)", "contain_spill(big_spill)"]
     );
 }
+
+#[test]
+fn a_spent_budget_falls_back_without_asking() {
+    let model = model("industrial_emergency.dx");
+    let site = site(&model, "industrial_first_fires.json");
+    let script = |request: &Request| scripted::declared_answer(&model, request);
+    let config = Config { budget: Some(6), ..Config::default() };
+    let mut generator = Generator::with_provider(&model, Box::new(Scripted::new(script)), config);
+    let results = generator.generate(&site, &[task(&model, "explore"), task(&model, "rescue")]);
+    assert_eq!(answers_of(&results[0]), 1);
+    assert!(
+        matches!(&results[1].source, Source::Fallback { reason } if reason.contains("budget of 6")),
+        "{:?}",
+        results[1].source
+    );
+    assert_eq!(generator.stats().queries(), 6);
+}

@@ -40,6 +40,9 @@ pub struct Config {
     /// Off: every stage of every task is asked every time (the baseline of
     /// the query-economy measurement).
     pub cache: bool,
+    /// Most queries the session may send (the policy's `llm budget`);
+    /// once spent, the declared strategies stand in.
+    pub budget: Option<u32>,
     pub model: String,
     pub temperature: Option<f32>,
     pub timeout_ms: u32,
@@ -52,6 +55,7 @@ impl Default for Config {
             one_shot: false,
             max_answers: 3,
             cache: true,
+            budget: None,
             model: String::new(),
             temperature: Some(0.0),
             timeout_ms: 60_000,
@@ -315,6 +319,13 @@ impl<'a> Generator<'a> {
             self.stats.stage(stage).cache_hits += 1;
             self.note(name, Some(stage), LogEvent::CacheHit);
             return Ok(hit);
+        }
+        if let Some(budget) = self.config.budget
+            && self.stats.queries() >= budget
+        {
+            let message = format!("the LLM budget of {budget} queries is spent");
+            self.note(name, Some(stage), LogEvent::Failed { message: message.clone() });
+            return Err(message);
         }
         let json = stage.answers_json();
         let request = Request {
