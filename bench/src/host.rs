@@ -10,9 +10,7 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use dexter_host::llm::{
-    Completion, LlmError, LlmProvider, PluginProvider, ProviderError, ProviderInfo, Request,
-};
+use dexter_host::llm::{Completion, LlmError, LlmProvider, PluginProvider, ProviderError, ProviderInfo, Request};
 use dexter_host::{Host, Limits, Plugin, PluginError, Sandbox, Slot};
 
 const ECHO: &str = include_str!("../../runtime/host/tests/guests/echo_provider.wat");

@@ -21,9 +21,7 @@ pub mod bindings {
 use bindings::dexter;
 
 use dexter::llm::types as wit;
-pub use dexter_llm::{
-    Completion, LlmError, LlmProvider, Message, Options, ProviderError, ProviderInfo, Request, Role, Usage,
-};
+pub use dexter_llm::{Completion, LlmError, LlmProvider, Message, Options, ProviderError, ProviderInfo, Request, Role, Usage};
 
 impl dexter::host::log::Host for StoreData {
     fn log(&mut self, level: dexter::host::log::Level, message: String) {
@@ -89,10 +87,7 @@ impl PluginProvider {
     }
 
     /// `complete(request)`, with the plugin's own error.
-    pub fn plugin_complete(
-        &mut self,
-        request: &Request,
-    ) -> Result<Result<Completion, LlmError>, PluginError> {
+    pub fn plugin_complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, PluginError> {
         let name = self.sandbox.name().to_string();
         let request = to_wit(request);
         let answer = self.sandbox.with_instance(|store, instance| {
@@ -130,11 +125,7 @@ fn to_wit(request: &Request) -> wit::Request {
     };
     let o = &request.options;
     wit::Request {
-        messages: request
-            .messages
-            .iter()
-            .map(|m| wit::Message { role: role(m.role), content: m.content.clone() })
-            .collect(),
+        messages: request.messages.iter().map(|m| wit::Message { role: role(m.role), content: m.content.clone() }).collect(),
         options: wit::Options {
             model: o.model.clone(),
             temperature: o.temperature,

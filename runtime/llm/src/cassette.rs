@@ -77,8 +77,7 @@ impl Cassette {
     /// Reads a cassette's text; keys are filled in, and a given key that
     /// does not match its request is an error (the entry was edited).
     pub fn parse(text: &str) -> Result<Cassette, String> {
-        let mut cassette: Cassette =
-            serde_json::from_str(text).map_err(|e| format!("not a cassette: {e}"))?;
+        let mut cassette: Cassette = serde_json::from_str(text).map_err(|e| format!("not a cassette: {e}"))?;
         if cassette.format != FORMAT {
             return Err(format!("format `{}`, expected `{FORMAT}`", cassette.format));
         }
@@ -99,8 +98,7 @@ impl Cassette {
     }
 
     pub fn load(path: &Path) -> Result<Cassette, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         Cassette::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -118,11 +116,7 @@ impl Cassette {
     }
 
     pub fn push(&mut self, request: &Request, result: &Result<Completion, LlmError>) {
-        self.entries.push(Entry {
-            key: Some(key(request)),
-            request: request.clone(),
-            answer: Answer::of(result),
-        });
+        self.entries.push(Entry { key: Some(key(request)), request: request.clone(), answer: Answer::of(result) });
     }
 }
 
@@ -166,11 +160,7 @@ impl Replay {
 
 impl LlmProvider for Replay {
     fn info(&mut self) -> Result<ProviderInfo, ProviderError> {
-        Ok(ProviderInfo {
-            name: "replay".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            models: Vec::new(),
-        })
+        Ok(ProviderInfo { name: "replay".into(), version: env!("CARGO_PKG_VERSION").into(), models: Vec::new() })
     }
 
     fn complete(&mut self, request: &Request) -> Result<Result<Completion, LlmError>, ProviderError> {
