@@ -53,6 +53,11 @@ pub fn core(model: &Model) -> String {
     render(CORE, &[("role", role), ("mission", &mission), ("team", &team(model))])
 }
 
+/// "a" or "an" before a name, by its first letter.
+pub fn article(word: &str) -> &'static str {
+    if word.trim_start_matches('`').starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" }
+}
+
 fn seconds(s: f64) -> String {
     if s >= 60.0 && s % 60.0 == 0.0 { format!("{} min", s / 60.0) } else { format!("{s} s") }
 }
@@ -79,10 +84,10 @@ pub fn team(model: &Model) -> String {
             }
             let _ = write!(out, ". Takes {}.", seconds(skill.duration));
             if let Some(at) = &skill.at {
-                let _ = write!(out, " Only at a `{at}`.");
+                let _ = write!(out, " Only at {} `{at}`.", article(at));
             }
             if let Some(to) = &skill.to {
-                let _ = write!(out, " Ends at a `{to}`.");
+                let _ = write!(out, " Ends at {} `{to}`.", article(to));
             }
             out.push('\n');
         }
@@ -192,7 +197,7 @@ pub fn describe(strategy: &Strategy, parameter: Option<&str>) -> String {
         .map(|s| {
             let who = match s.same_robot_as {
                 Some(j) => format!("the same robot as {}", strategy.subtasks[j].id),
-                None => format!("a {}", s.robot_type),
+                None => format!("{} {}", article(&s.robot_type), s.robot_type),
             };
             let target = match &s.target {
                 Target::None => String::new(),
@@ -226,7 +231,8 @@ pub fn declared_policy(model: &Model, task: TaskId) -> String {
             let situation = if kinds.is_empty() {
                 "always".to_string()
             } else {
-                let list: Vec<String> = kinds.iter().map(|k| format!("a {k} is known")).collect();
+                let list: Vec<String> =
+                    kinds.iter().map(|k| format!("{} {k} is known", article(k))).collect();
                 format!("if {}", list.join(" and "))
             };
             let strategy = rules::convert(model, s);

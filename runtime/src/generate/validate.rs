@@ -76,7 +76,8 @@ impl fmt::Display for AnswerError {
                 write!(f, "target `{name}`: no {name} has been found, so it cannot be used now")
             }
             Problem::WrongPlace { skill, place } => {
-                write!(f, "`{skill}` can only be done at a {place}, so its target must be `{place}`")
+                let a = super::prompt::article(place);
+                write!(f, "`{skill}` can only be done at {a} {place}, so its target must be `{place}`")
             }
             Problem::DanglingDependency { id } => {
                 write!(f, "depends on `{id}`, which is not a subtask of this strategy")
