@@ -155,6 +155,14 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
         .map(|i| TaskId(i as u32))
         .collect();
     let instances = ground::instances(model, &site, &nominal);
+    if instances.is_empty() {
+        return Err((
+            1,
+            "the mission asks for no task in this scene: it has no nominal task, and no rule's \
+             observations are in the scene (give one with --scene)"
+                .into(),
+        ));
+    }
     let mut tasks: Vec<TaskId> = instances.iter().map(|i| i.task).collect();
     tasks.dedup();
     let provider = choice.open().map_err(|e| (2, e))?;

@@ -211,6 +211,20 @@ fn bad_input_is_a_clear_message_and_no_panic() {
         assert!(stderr.contains(message), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
+    let out = dexterc(&["plan", "missions/examples/strategies.dx"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("the mission asks for no task in this scene"));
+    // The switches reach the generator: a one-shot prompt the cassette lacks.
+    let llm = "replay:runtime/tests/cassettes/industrial_four_stages.json";
+    let out =
+        dexterc(&["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--one-shot", "--log"]);
+    assert!(out.status.success());
+    assert!(text(&out.stderr).contains("extinguish [one_shot]: failed"), "{}", text(&out.stderr));
+    let skip =
+        ["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--skip", "context,guide", "--log"];
+    let stderr = text(&dexterc(&skip).stderr);
+    assert!(stderr.contains("rescue [context]: skipped (ablation)"), "{stderr}");
+    assert!(stderr.contains("rescue [meta_policy]: failed"), "{stderr}");
     // Every mistake of the scene at once.
     let out = dexterc(&["plan", INDUSTRIAL, "--scene", scene]);
     let stderr = text(&out.stderr);
