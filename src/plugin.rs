@@ -95,6 +95,20 @@ fn describe(
     Ok(lines)
 }
 
+/// An LLM provider plugin ready for calls (60 s per call), for `plan` and
+/// `draft`: a file or a shipped plugin's name, granted what its manifest
+/// and the operator's settings allow; the message names the plugin.
+pub fn llm_provider(path: &Path) -> Result<Box<dyn dexter_runtime::llm::LlmProvider>, String> {
+    let operator =
+        OperatorConfig::load_default().map_err(|e| format!("the operator's plugin configuration: {e}"))?;
+    let host = host().map_err(|e| e.to_string())?;
+    let plugin = open(&host, path).map_err(|e| e.to_string())?;
+    let grant = operator.grant(&plugin, BTreeMap::new());
+    let limits = Limits { deadline: Duration::from_secs(60), ..Limits::default() };
+    let sandbox = Sandbox::new(&host, &plugin, limits, grant).map_err(|e| e.to_string())?;
+    Ok(Box::new(PluginProvider::new(&plugin, sandbox).map_err(|e| e.to_string())?))
+}
+
 pub fn check(path: &Path, watch: bool) -> ExitCode {
     let operator = match OperatorConfig::load_default() {
         Ok(operator) => operator,
