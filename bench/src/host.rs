@@ -2,8 +2,10 @@
 //! (`runtime/host/tests/guests/echo_provider.wat`): a small call through
 //! the sandbox against the same call on a native provider in the same run,
 //! a load from the artifact cache against a compilation, instantiation,
-//! and the caller's pause during a swap. Targets: call overhead 20 µs,
-//! cached load 2 ms, swap pause 1 ms.
+//! and the caller's pause during a swap; then the same on the shipped
+//! `replay` plugin (a Rust component with WASI), whose `complete` is
+//! measured against the native `Replay` on the same cassette. Targets:
+//! call overhead 20 µs, cached load 2 ms, swap pause 1 ms.
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-host`
 
@@ -106,5 +108,72 @@ fn main() {
     );
     println!("  instantiate       {:8.3} ms", ms(instantiate));
     println!("  first call after a swap {:8.2} µs (the caller's pause; target 1 ms)", us(median(pauses)));
+    replay(&host);
     let _ = std::fs::remove_dir_all(&cache);
+}
+
+/// The shipped `replay` plugin against the native `Replay`.
+fn replay(host: &Host) {
+    use dexter_llm::cassette::{Cassette, Replay};
+    use dexter_llm::{Message, Options, Role};
+    let shipped = dexter_plugins::REPLAY;
+    let load =
+        || Plugin::with_manifest(host, shipped.name, shipped.wasm, Some(shipped.manifest)).expect("loads");
+    let compile = Instant::now();
+    let plugin = load();
+    let compiled = compile.elapsed();
+    let cached = median(
+        (0..20)
+            .map(|_| {
+                let t = Instant::now();
+                assert!(load().cached);
+                t.elapsed()
+            })
+            .collect(),
+    );
+    let request = Request {
+        messages: vec![Message::new(Role::System, "You plan."), Message::new(Role::User, "Split the task.")],
+        options: Options { json_mode: true, ..Options::default() },
+    };
+    let mut cassette = Cassette::default();
+    let answer =
+        Completion { content: "{\"strategies\": []}".into(), model: "m".into(), usage: Default::default() };
+    cassette.push(&request, &Ok(answer));
+    let text = serde_json::to_string(&cassette).expect("serialises");
+    let grant = Grant::config([("cassette".to_string(), text)].into());
+    let instantiate = median(
+        (0..20)
+            .map(|_| {
+                let t = Instant::now();
+                Sandbox::new(host, &plugin, Limits::default(), grant.clone()).expect("instantiates");
+                t.elapsed()
+            })
+            .collect(),
+    );
+    let sandbox = Sandbox::new(host, &plugin, Limits::default(), grant).unwrap();
+    let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
+    let mut native = Replay::new("bench", cassette);
+    let calls = 5_000;
+    let baseline = per_call(calls, || {
+        std::hint::black_box(native.complete(&request).unwrap().unwrap());
+    });
+    let plugin_call = per_call(calls, || {
+        std::hint::black_box(provider.complete(&request).unwrap().unwrap());
+    });
+    let us = |d: Duration| d.as_secs_f64() * 1e6;
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    println!("shipped replay plugin ({} KiB, Rust, WASI p2)", shipped.wasm.len() / 1024);
+    println!(
+        "  call complete()   {:8.2} µs   native Replay {:.2} µs (overhead {:.2} µs; target 20 µs)",
+        us(plugin_call),
+        us(baseline),
+        us(plugin_call) - us(baseline)
+    );
+    println!(
+        "  load              {:8.3} ms from the artifact cache, {:.1} ms compiling ({:.0}x; target 2 ms)",
+        ms(cached),
+        ms(compiled),
+        ms(compiled) / ms(cached).max(1e-9)
+    );
+    println!("  instantiate       {:8.3} ms (with its WASI context)", ms(instantiate));
 }
