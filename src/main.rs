@@ -2,9 +2,11 @@
 //! `.dx` files; `compile` prints a mission's later forms (LTL, automata,
 //! R-posets, task DAG); `ltl` translates a formula; `schedule` and
 //! `validate` solve and check `mrta-sched/1` scheduling instances; `plugin`
-//! inspects WebAssembly plugins; `explain` describes a diagnostic code.
+//! inspects WebAssembly plugins; `explain` describes a diagnostic code;
+//! `fmt` lays `.dx` files out canonically; `lsp` is the editor server.
 
 mod compile;
+mod fmt;
 mod plugin;
 mod report;
 mod schedule;
@@ -35,6 +37,17 @@ enum Command {
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
+    /// Lay .dx files out in the one canonical layout (comments kept).
+    Fmt {
+        /// The files to format in place.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Only list the files that would change (exit 1 if any would).
+        #[arg(long)]
+        check: bool,
+    },
+    /// Run the language server on stdin and stdout (LSP 3.17).
+    Lsp,
     /// Compile a mission and print one of its later forms.
     Compile {
         /// The mission file (checked with everything it imports).
@@ -156,6 +169,8 @@ fn main() -> ExitCode {
     };
     match cli.command {
         Command::Check { files, format } => check(&files, format),
+        Command::Fmt { files, check } => fmt::fmt(&files, check),
+        Command::Lsp => ExitCode::from(dexter_lsp::run_stdio()),
         Command::Compile { file, emit, format } => compile(&file, emit, format),
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
         Command::Plugin { command: PluginCommand::Check { file } } => plugin::check(&file),

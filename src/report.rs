@@ -1,18 +1,19 @@
 //! Showing diagnostics to people (miette) and to tools (JSON).
 //!
 //! The JSON document is a public contract, described in the README; its
-//! `version` changes when a field changes meaning or goes away.
+//! `version` changes when a field changes meaning or goes away. Its types and
+//! the conversion live in `dexter_compiler::json_report`, which the editor
+//! server shares.
 
 use std::fmt;
 
 use dexter_compiler::diagnostic::{Diagnostic, Label, Severity};
+pub use dexter_compiler::json_report::document as json;
 use dexter_compiler::source::{SourceFile, SourceMap, Span};
-use dexter_compiler::workspace::RootError;
 use miette::{
     GraphicalReportHandler, GraphicalTheme, LabeledSpan, MietteError, MietteSpanContents, SourceCode,
     SourceSpan, SpanContents,
 };
-use serde::Serialize;
 
 /// Renders each diagnostic as miette draws it, sources and labels included.
 pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], colour: bool) -> String {
@@ -154,111 +155,6 @@ impl miette::Diagnostic for Report<'_> {
             return None;
         }
         Some(Box::new(self.related.iter().map(|r| r as &dyn miette::Diagnostic)))
-    }
-}
-
-#[derive(Serialize)]
-pub struct JsonDocument {
-    pub version: u32,
-    pub files: Vec<String>,
-    /// Files named on the command line that could not be read at all.
-    pub unreadable: Vec<JsonUnreadable>,
-    pub summary: JsonSummary,
-    pub diagnostics: Vec<JsonDiagnostic>,
-}
-
-#[derive(Serialize)]
-pub struct JsonUnreadable {
-    pub file: String,
-    pub reason: String,
-}
-
-#[derive(Serialize)]
-pub struct JsonSummary {
-    pub errors: usize,
-    pub warnings: usize,
-}
-
-#[derive(Serialize)]
-pub struct JsonDiagnostic {
-    pub code: &'static str,
-    pub severity: &'static str,
-    pub message: String,
-    #[serde(flatten)]
-    pub location: JsonLocation,
-    pub label: String,
-    pub labels: Vec<JsonLabel>,
-    pub help: Option<String>,
-}
-
-#[derive(Serialize)]
-pub struct JsonLocation {
-    pub file: String,
-    /// Byte offsets into the file, end exclusive.
-    pub range: JsonRange,
-    pub start: JsonPosition,
-    pub end: JsonPosition,
-}
-
-#[derive(Serialize)]
-pub struct JsonRange {
-    pub start: usize,
-    pub end: usize,
-}
-
-#[derive(Serialize)]
-pub struct JsonPosition {
-    pub line: usize,
-    pub column: usize,
-}
-
-#[derive(Serialize)]
-pub struct JsonLabel {
-    #[serde(flatten)]
-    pub location: JsonLocation,
-    pub message: String,
-}
-
-fn location(sources: &SourceMap, span: Span) -> JsonLocation {
-    let file = sources.get(span.file);
-    let (start, end) = (file.line_column(span.start), file.line_column(span.end));
-    JsonLocation {
-        file: file.path.display().to_string(),
-        range: JsonRange { start: span.start, end: span.end },
-        start: JsonPosition { line: start.line, column: start.column },
-        end: JsonPosition { line: end.line, column: end.column },
-    }
-}
-
-pub fn json(sources: &SourceMap, diagnostics: &[Diagnostic], unreadable: &[RootError]) -> JsonDocument {
-    let files = (0..sources.len())
-        .map(|i| sources.path(dexter_compiler::source::FileId(i as u32)).display().to_string())
-        .collect();
-    let errors = diagnostics.iter().filter(|d| d.is_error()).count();
-    JsonDocument {
-        version: 1,
-        files,
-        unreadable: unreadable
-            .iter()
-            .map(|u| JsonUnreadable { file: u.path.display().to_string(), reason: u.reason.clone() })
-            .collect(),
-        summary: JsonSummary { errors, warnings: diagnostics.len() - errors },
-        diagnostics: diagnostics
-            .iter()
-            .map(|d| JsonDiagnostic {
-                code: d.code.as_str(),
-                severity: d.severity().as_str(),
-                message: d.message.clone(),
-                location: location(sources, d.primary.span),
-                label: d.primary.message.clone(),
-                labels: d
-                    .secondary
-                    .iter()
-                    .map(|l| JsonLabel { location: location(sources, l.span), message: l.message.clone() })
-                    .collect(),
-                help: d.help.clone(),
-            })
-            .collect(),
     }
 }
 

@@ -36,11 +36,16 @@ fn load_problem(path: &Path) -> Result<Problem, ExitCode> {
 }
 
 /// Writes `text` to `path` through a temporary file beside it, so a reader
-/// never sees half a document.
-fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
+/// never sees half a document. A file that is replaced keeps its permissions.
+pub(crate) fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
     let temporary = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let written = std::fs::write(&temporary, text).and_then(|()| std::fs::rename(&temporary, path));
+    let written = std::fs::write(&temporary, text)
+        .and_then(|()| match std::fs::metadata(path) {
+            Ok(old) => std::fs::set_permissions(&temporary, old.permissions()),
+            Err(_) => Ok(()),
+        })
+        .and_then(|()| std::fs::rename(&temporary, path));
     if written.is_err() {
         let _ = std::fs::remove_file(&temporary);
     }

@@ -9,6 +9,8 @@ pub mod automata;
 pub mod check;
 pub mod dag;
 pub mod diagnostic;
+pub mod format;
+pub mod json_report;
 pub mod ltl;
 pub mod model;
 pub mod parse;

@@ -32,7 +32,7 @@ const AN_ITEM: &str =
 const ITEM_KEYWORDS: &[&str] =
     &["import", "world", "feature", "skill", "robot", "task", "mission", "strategy", "policy"];
 
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct Parsed {
     pub items: Vec<Item>,
     pub diagnostics: Vec<Diagnostic>,

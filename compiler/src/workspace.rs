@@ -10,7 +10,7 @@ use std::io;
 use std::path::{Component, Path, PathBuf};
 
 use crate::diagnostic::{Code, Diagnostic};
-use crate::parse::parse_file;
+use crate::parse::{Parsed, parse_file};
 use crate::source::{FileId, SourceMap, Span};
 use crate::syntax::Item;
 
@@ -146,7 +146,20 @@ impl Workspace {
     /// Loads `roots` and, transitively, what they import. Roots that cannot
     /// be read are returned as errors; the rest is loaded anyway.
     pub fn load(fs: &dyn FileSystem, roots: &[PathBuf]) -> (Workspace, Vec<RootError>) {
-        let mut loader = Loader { fs, ws: Workspace::default(), by_identity: HashMap::new() };
+        Self::load_cached(fs, roots, &mut ParseCache::default())
+    }
+
+    /// [`Workspace::load`], taking the parse of each file whose text and id
+    /// are those of the last load from `cache` instead of parsing it again.
+    /// Afterwards the cache holds exactly the files of this load.
+    pub fn load_cached(
+        fs: &dyn FileSystem,
+        roots: &[PathBuf],
+        cache: &mut ParseCache,
+    ) -> (Workspace, Vec<RootError>) {
+        cache.hits = 0;
+        cache.misses = 0;
+        let mut loader = Loader { fs, ws: Workspace::default(), by_identity: HashMap::new(), cache };
         let mut errors = Vec::new();
         for root in roots {
             if fs.is_dir(root) {
@@ -162,7 +175,9 @@ impl Workspace {
             }
         }
         loader.ws.report_cycles();
-        (loader.ws, errors)
+        let Loader { ws, by_identity, cache, .. } = loader;
+        cache.entries.retain(|identity, _| by_identity.contains_key(identity));
+        (ws, errors)
     }
 
     /// Every file reachable from `file` through imports, `file` included.
@@ -232,10 +247,29 @@ impl Workspace {
     }
 }
 
+/// The parses of the files of the last load, for [`Workspace::load_cached`]:
+/// an editor reloads after every edit, and only the edited file changed.
+#[derive(Debug, Default)]
+pub struct ParseCache {
+    entries: HashMap<PathBuf, CachedParse>,
+    /// Files of the last load whose parse was reused, and those parsed.
+    pub hits: usize,
+    pub misses: usize,
+}
+
+#[derive(Debug)]
+struct CachedParse {
+    /// Spans name the file's id, so a parse is only reused under the same id.
+    id: FileId,
+    text: String,
+    parsed: Parsed,
+}
+
 struct Loader<'fs> {
     fs: &'fs dyn FileSystem,
     ws: Workspace,
     by_identity: HashMap<PathBuf, FileId>,
+    cache: &'fs mut ParseCache,
 }
 
 impl Loader<'_> {
@@ -254,7 +288,7 @@ impl Loader<'_> {
         };
         let id = self.ws.sources.add(path.to_path_buf(), text);
         self.ws.files.push(ParsedFile::default());
-        self.by_identity.insert(identity, id);
+        self.by_identity.insert(identity.clone(), id);
 
         if let Some(at) = bad_byte {
             self.ws.diagnostics.push(
@@ -269,7 +303,20 @@ impl Loader<'_> {
             return id;
         }
 
-        let parsed = parse_file(id, &self.ws.sources.get(id).text);
+        let text = &self.ws.sources.get(id).text;
+        let parsed = match self.cache.entries.get(&identity) {
+            Some(cached) if cached.id == id && cached.text == *text => {
+                self.cache.hits += 1;
+                cached.parsed.clone()
+            }
+            _ => {
+                self.cache.misses += 1;
+                let parsed = parse_file(id, text);
+                let entry = CachedParse { id, text: text.clone(), parsed: parsed.clone() };
+                self.cache.entries.insert(identity, entry);
+                parsed
+            }
+        };
         self.ws.diagnostics.extend(parsed.diagnostics);
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut imports = Vec::new();

@@ -64,7 +64,8 @@ pub const RESERVED: &[&str] = &[
 
 macro_rules! keyword_table {
     ($($rule:ident => $text:literal),* $(,)?) => {
-        const KEYWORDS: &[(Rule, &str)] = &[$((Rule::$rule, $text)),*];
+        /// Every keyword rule and its word, reserved and context words alike.
+        pub const KEYWORDS: &[(Rule, &str)] = &[$((Rule::$rule, $text)),*];
     };
 }
 
