@@ -196,7 +196,7 @@ pub fn complete(snapshot: &mut Snapshot, file: FileId, text: &str, offset: usize
         let kind = variable_kind(ws, &visible, line, var);
         return attribute_values(ws, &visible, kind.as_deref(), attribute);
     }
-    if let Some(var) = before_word.strip_suffix('.').map(|b| last_word(b)) {
+    if let Some(var) = before_word.strip_suffix('.').map(last_word) {
         let kind = variable_kind(ws, &visible, line, var);
         return features_of(ws, &visible, kind.as_deref())
             .flat_map(|f| f.attributes.iter())

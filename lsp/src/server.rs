@@ -301,6 +301,9 @@ impl Server {
                 };
                 let spans = features::rename(snapshot, file, offset, &params.new_name)
                     .map_err(|message| (ErrorCode::RequestFailed, message))?;
+                // `WorkspaceEdit` is keyed by `Uri`, whose parsed form caches
+                // in a `Cell`; the key's text, which hashing uses, never changes.
+                #[allow(clippy::mutable_key_type)]
                 let mut changes: std::collections::HashMap<Uri, Vec<TextEdit>> =
                     std::collections::HashMap::new();
                 for span in spans {
