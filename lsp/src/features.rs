@@ -99,8 +99,13 @@ fn name_span_at(index: &Index, file: FileId, offset: usize) -> Option<Span> {
         .or_else(|| index.uses.get(f)?.iter().map(|u| u.span).find(touches))
 }
 
+/// Where the name under `offset` is declared; on an import's path, the
+/// start of the imported file.
 pub fn definition(snapshot: &mut Snapshot, file: FileId, offset: usize) -> Option<Span> {
     let index = snapshot.index();
+    if let Some(imported) = index.import_at(file, offset) {
+        return Some(Span::new(imported, 0, 0));
+    }
     index.at(file, offset).map(|id| index.decl(id).name_span)
 }
 

@@ -71,6 +71,8 @@ pub struct Index {
     pub uses: Vec<Vec<Use>>,
     /// Per file, the files it sees (itself and its transitive imports).
     visible: Vec<Vec<bool>>,
+    /// Per file, the path string of each import that loaded, and the file.
+    pub imports: Vec<Vec<(Span, FileId)>>,
 }
 
 /// A declaration, by file and position in that file's list.
@@ -96,6 +98,7 @@ impl Index {
             index.decls.push(decls);
             index.uses.push(uses);
             index.visible.push(ws.closure(FileId(i as u32)));
+            index.imports.push(file.imports.iter().map(|&(id, span)| (span, id)).collect());
         }
         index
     }
@@ -127,6 +130,12 @@ impl Index {
         }
         let used = self.uses.get(f)?.iter().find(|u| touches(u.span))?;
         self.resolve(file, &used.name)
+    }
+
+    /// The file an import's path at `offset` loads.
+    pub fn import_at(&self, file: FileId, offset: usize) -> Option<FileId> {
+        let imports = self.imports.get(file.0 as usize)?;
+        imports.iter().find(|(span, _)| span.start <= offset && offset <= span.end).map(|&(_, id)| id)
     }
 
     /// Every place naming the declaration: where it is declared, then each

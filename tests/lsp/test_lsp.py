@@ -170,6 +170,12 @@ async def test_definition_and_references_across_files(client: LanguageClient, wo
     assert found.uri == uri(workspace / FLEET)
     assert found.range.start == at(fleet_text, "pick_extinguisher")
 
+    # On an import's path: the imported file.
+    imported = await client.text_document_definition_async(
+        types.DefinitionParams(**pos(doc, at(text, 'import "fleets/emergency.dx"', delta=10)))
+    )
+    assert imported.uri == uri(workspace / FLEET) and imported.range.start == types.Position(line=0, character=0)
+
     refs = await client.text_document_references_async(
         types.ReferenceParams(
             **pos(doc, at(text, "extinguish(f)", delta=2)),
