@@ -46,6 +46,38 @@ fn formatted(text: &str) -> String {
 }
 
 #[test]
+fn spacing_and_indentation_are_canonical() {
+    let input = "skill  s{takes 4 s   at depot}\nrobot r \"d\" {\n count 1\n\n\n   flies at 3 m/s\n  can s\n starts at(0,0),(1 , 2)\n}\n";
+    assert_eq!(
+        formatted(input),
+        "skill s { takes 4 s at depot }\nrobot r \"d\" {\n    count 1\n\n    flies at 3 m/s\n    can s\n    starts at (0, 0), (1, 2)\n}\n"
+    );
+}
+
+#[test]
+fn comments_are_kept_and_trailing_ones_spaced() {
+    let input = "// head   \n\n\n/* block\n   kept */\ntask t   // why\ntask u(x:fire)\"d\"\n";
+    assert_eq!(formatted(input), "// head\n\n/* block\n   kept */\ntask t  // why\ntask u(x: fire) \"d\"\n");
+}
+
+#[test]
+fn formulas_and_conditions() {
+    let input = "mission {\n  on fire f where f.size==large=>eventually extinguish (f)\n always(a or b)\n}\n";
+    assert_eq!(
+        formatted(input),
+        "mission {\n    on fire f where f.size == large => eventually extinguish(f)\n    always (a or b)\n}\n"
+    );
+}
+
+#[test]
+fn blank_lines_at_block_edges_and_file_ends_go() {
+    assert_eq!(
+        formatted("\n\nworld w {\n\n   area 1 m x 1 m\n\n}\n\n\n"),
+        "world w {\n    area 1 m x 1 m\n}\n"
+    );
+}
+
+#[test]
 fn shipped_missions_format_to_their_snapshots() {
     let files = shipped();
     assert!(files.len() >= 8);

@@ -27,6 +27,8 @@ use lsp_types::request::{
 use lsp_types::*;
 use serde_json::Value;
 
+use dexter_compiler::source::FileId;
+
 use crate::analysis::{Analysis, Snapshot};
 use crate::features::{self, CompletionKind};
 use crate::index::DeclKind;
@@ -251,71 +253,57 @@ impl Server {
     fn running_request(&mut self, method: &str, params: Value) -> Result<Value, (ErrorCode, String)> {
         let snapshot_missing = || (ErrorCode::InternalError, "no analysis yet".to_string());
         match method {
-            HoverRequest::METHOD => {
-                let params: HoverParams = parse(params)?;
-                let Some((snapshot, file, offset)) = self.locate(&params.text_document_position_params)
-                else {
-                    return Ok(Value::Null);
-                };
-                let hover = features::hover(snapshot, file, offset).map(|(markdown, span)| Hover {
-                    contents: HoverContents::Markup(MarkupContent {
-                        kind: MarkupKind::Markdown,
-                        value: markdown,
-                    }),
-                    range: Some(snapshot.range(span)),
-                });
-                to_value(hover)
-            }
-            GotoDefinition::METHOD => {
-                let params: GotoDefinitionParams = parse(params)?;
-                let overlay = &self.overlay;
-                let Some((snapshot, file, offset)) =
-                    locate(&mut self.analysis, overlay, &params.text_document_position_params)
-                else {
-                    return Ok(Value::Null);
-                };
-                let location = features::definition(snapshot, file, offset)
-                    .and_then(|span| location(snapshot, overlay, span));
-                to_value(location.map(GotoDefinitionResponse::Scalar))
-            }
-            References::METHOD => {
-                let params: ReferenceParams = parse(params)?;
-                let overlay = &self.overlay;
-                let Some((snapshot, file, offset)) =
-                    locate(&mut self.analysis, overlay, &params.text_document_position)
-                else {
-                    return Ok(Value::Null);
-                };
-                let spans = features::references(snapshot, file, offset, params.context.include_declaration);
-                let locations: Vec<Location> =
-                    spans.into_iter().filter_map(|s| location(snapshot, overlay, s)).collect();
-                to_value(locations)
-            }
-            Rename::METHOD => {
-                let params: RenameParams = parse(params)?;
-                let overlay = &self.overlay;
-                let Some((snapshot, file, offset)) =
-                    locate(&mut self.analysis, overlay, &params.text_document_position)
-                else {
-                    return Ok(Value::Null);
-                };
-                let spans = features::rename(snapshot, file, offset, &params.new_name)
-                    .map_err(|message| (ErrorCode::RequestFailed, message))?;
-                // `WorkspaceEdit` is keyed by `Uri`, whose parsed form caches
-                // in a `Cell`; the key's text, which hashing uses, never changes.
-                #[allow(clippy::mutable_key_type)]
-                let mut changes: std::collections::HashMap<Uri, Vec<TextEdit>> =
-                    std::collections::HashMap::new();
-                for span in spans {
-                    if let Some(location) = location(snapshot, overlay, span) {
-                        changes
-                            .entry(location.uri)
-                            .or_default()
-                            .push(TextEdit::new(location.range, params.new_name.clone()));
+            HoverRequest::METHOD => self.at_position(
+                params,
+                |p: &HoverParams| &p.text_document_position_params,
+                |snapshot, _, file, offset, _| {
+                    Ok(features::hover(snapshot, file, offset).map(|(markdown, span)| Hover {
+                        contents: HoverContents::Markup(MarkupContent {
+                            kind: MarkupKind::Markdown,
+                            value: markdown,
+                        }),
+                        range: Some(snapshot.range(span)),
+                    }))
+                },
+            ),
+            GotoDefinition::METHOD => self.at_position(
+                params,
+                |p: &GotoDefinitionParams| &p.text_document_position_params,
+                |snapshot, overlay, file, offset, _| {
+                    let found = features::definition(snapshot, file, offset);
+                    Ok(found
+                        .and_then(|span| location(snapshot, overlay, span))
+                        .map(GotoDefinitionResponse::Scalar))
+                },
+            ),
+            References::METHOD => self.at_position(
+                params,
+                |p: &ReferenceParams| &p.text_document_position,
+                |snapshot, overlay, file, offset, p| {
+                    let spans = features::references(snapshot, file, offset, p.context.include_declaration);
+                    Ok(spans.into_iter().filter_map(|s| location(snapshot, overlay, s)).collect::<Vec<_>>())
+                },
+            ),
+            Rename::METHOD => self.at_position(
+                params,
+                |p: &RenameParams| &p.text_document_position,
+                |snapshot, overlay, file, offset, p| {
+                    let spans = features::rename(snapshot, file, offset, &p.new_name)
+                        .map_err(|message| (ErrorCode::RequestFailed, message))?;
+                    // `WorkspaceEdit` is keyed by `Uri`, whose parsed form caches
+                    // in a `Cell`; the key's text, which hashing uses, never changes.
+                    #[allow(clippy::mutable_key_type)]
+                    let mut changes: std::collections::HashMap<Uri, Vec<TextEdit>> =
+                        std::collections::HashMap::new();
+                    for span in spans {
+                        if let Some(location) = location(snapshot, overlay, span) {
+                            let edit = TextEdit::new(location.range, p.new_name.clone());
+                            changes.entry(location.uri).or_default().push(edit);
+                        }
                     }
-                }
-                to_value(WorkspaceEdit { changes: Some(changes), ..Default::default() })
-            }
+                    Ok(WorkspaceEdit { changes: Some(changes), ..Default::default() })
+                },
+            ),
             DocumentSymbolRequest::METHOD => {
                 let params: DocumentSymbolParams = parse(params)?;
                 let overlay = &self.overlay;
@@ -405,11 +393,25 @@ impl Server {
         }
     }
 
-    fn locate(
+    /// A request about one position: its parameters parsed, then `answer`
+    /// on the snapshot, file and byte offset; `null` for a document that is
+    /// not loaded (not a `file:` URI, or not a file the server reads).
+    fn at_position<P, R>(
         &mut self,
-        position: &TextDocumentPositionParams,
-    ) -> Option<(&mut Snapshot, dexter_compiler::source::FileId, usize)> {
-        locate(&mut self.analysis, &self.overlay, position)
+        params: Value,
+        position: fn(&P) -> &TextDocumentPositionParams,
+        answer: impl FnOnce(&mut Snapshot, &Overlay, FileId, usize, &P) -> Result<R, (ErrorCode, String)>,
+    ) -> Result<Value, (ErrorCode, String)>
+    where
+        P: serde::de::DeserializeOwned,
+        R: serde::Serialize,
+    {
+        let params: P = parse(params)?;
+        let Some((snapshot, file, offset)) = locate(&mut self.analysis, &self.overlay, position(&params))
+        else {
+            return Ok(Value::Null);
+        };
+        to_value(answer(snapshot, &self.overlay, file, offset, &params)?)
     }
 }
 
@@ -418,7 +420,7 @@ fn locate<'a>(
     analysis: &'a mut Analysis,
     overlay: &Overlay,
     position: &TextDocumentPositionParams,
-) -> Option<(&'a mut Snapshot, dexter_compiler::source::FileId, usize)> {
+) -> Option<(&'a mut Snapshot, FileId, usize)> {
     let path = uri::to_path(&position.text_document.uri)?;
     let snapshot = analysis.snapshot.as_mut()?;
     let file = snapshot.file_of(overlay, &path)?;
