@@ -30,6 +30,9 @@ use crate::uri;
 
 /// The most `.dx` files of the workspace folder loaded besides the open ones.
 const MAX_FOLDER_FILES: usize = 2000;
+/// The most folders looked into for them (a home folder opened as the
+/// workspace must not stall the server).
+const MAX_FOLDERS: usize = 5000;
 
 /// The latest load: what navigation requests answer from.
 pub struct Snapshot {
@@ -114,7 +117,12 @@ impl Analysis {
         self.folder_files.clear();
         let Some(root) = &overlay.root else { return };
         let mut stack = vec![root.clone()];
+        let mut folders = 0;
         while let Some(dir) = stack.pop() {
+            folders += 1;
+            if folders > MAX_FOLDERS {
+                break;
+            }
             let Ok(entries) = std::fs::read_dir(&dir) else { continue };
             let mut entries: Vec<_> = entries.filter_map(Result::ok).map(|e| e.path()).collect();
             entries.sort();

@@ -242,3 +242,88 @@ fn rename_through_the_server_checks_the_new_name() {
     assert_eq!(edits.len(), 2);
     assert!(edits.iter().all(|e| e["newText"] == "look"));
 }
+
+/// The diagnostics last published, as (file, code, message, range).
+fn published(h: &Harness) -> Vec<(String, String, String, Value)> {
+    let mut latest: std::collections::BTreeMap<String, Value> = Default::default();
+    for m in h.sent.borrow().iter() {
+        if let Message::Notification(n) = m
+            && n.method == "textDocument/publishDiagnostics"
+        {
+            latest.insert(n.params["uri"].as_str().unwrap().to_string(), n.params["diagnostics"].clone());
+        }
+    }
+    let mut out = Vec::new();
+    for (uri, diagnostics) in latest {
+        for d in diagnostics.as_array().unwrap() {
+            let code = d["code"].as_str().unwrap().to_string();
+            out.push((uri.clone(), code, d["message"].as_str().unwrap().to_string(), d["range"].clone()));
+        }
+    }
+    out.sort_by(|a, b| format!("{a:?}").cmp(&format!("{b:?}")));
+    out
+}
+
+#[test]
+fn diagnostics_are_those_of_check_json_on_the_shipped_missions() {
+    let mut h = Harness::new("same-as-check");
+    let missions = Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions");
+    let mut files = Vec::new();
+    for dir in ["", "fleets", "examples"] {
+        for entry in std::fs::read_dir(missions.join(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "dx") {
+                files.push(Path::new(dir).join(path.file_name().unwrap()));
+            }
+        }
+    }
+    files.sort();
+    // Mistakes after non-ASCII text, in a mission and in a fleet it imports.
+    let break_text = |name: &Path, text: String| match name.to_str() {
+        Some("industrial_emergency.dx") => {
+            text.replacen("task explore", "task explore \"é𝄞\" task explore", 1)
+        }
+        Some("fleets/arctic.dx") => {
+            text.replacen("takes", "// ünïcode 🧊\n    takes 3 parsecs\n    takes", 1)
+        }
+        Some("examples/hello.dx") => text.replacen("can survey", "can survey, «survey»", 1),
+        _ => text,
+    };
+    std::fs::create_dir_all(h.root.join("fleets")).unwrap();
+    std::fs::create_dir_all(h.root.join("examples")).unwrap();
+    for name in &files {
+        let text = break_text(name, std::fs::read_to_string(missions.join(name)).unwrap());
+        std::fs::write(h.root.join(name), text).unwrap();
+    }
+    h.initialize();
+    let roots: Vec<PathBuf> =
+        files.iter().filter(|f| !f.starts_with("fleets")).map(|f| h.root.join(f)).collect();
+    for root in &roots {
+        let name = root.strip_prefix(&h.root).unwrap().to_str().unwrap().to_string();
+        h.open(&name, &std::fs::read_to_string(root).unwrap());
+    }
+    let outcome = dexter_compiler::check_files(&dexter_compiler::workspace::DiskFileSystem, &roots);
+    assert!(outcome.diagnostics.len() >= 3, "{:?}", outcome.diagnostics);
+    let document =
+        dexter_compiler::json_report::document(&outcome.workspace.sources, &outcome.diagnostics, &[]);
+    let json = serde_json::to_value(&document).unwrap();
+    let mut expected = Vec::new();
+    for d in json["diagnostics"].as_array().unwrap() {
+        let path = Path::new(d["file"].as_str().unwrap());
+        let text = std::fs::read_to_string(path).unwrap();
+        let lines = dexter_lsp::position::LineIndex::new(&text);
+        let at = |key: &str| lines.position(&text, d["range"][key].as_u64().unwrap() as usize);
+        let (start, end) = (at("start"), at("end"));
+        let range = json!({ "start": { "line": start.line, "character": start.character },
+                            "end": { "line": end.line, "character": end.character } });
+        let uri = dexter_lsp::uri::from_path(path).unwrap().as_str().to_string();
+        expected.push((
+            uri,
+            d["code"].as_str().unwrap().to_string(),
+            d["message"].as_str().unwrap().to_string(),
+            range,
+        ));
+    }
+    expected.sort_by(|a, b| format!("{a:?}").cmp(&format!("{b:?}")));
+    assert_eq!(published(&h), expected);
+}
