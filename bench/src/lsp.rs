@@ -3,8 +3,9 @@
 //! loop (in process, on `lsp-server`'s memory connection, so the figure is
 //! the server's and not the pipe's). Edits alternate between making and
 //! fixing a typo in one robot's skill list, near the middle of the file,
-//! sent as incremental changes. Printed: median and best over the runs,
-//! with the default debounce and with none (the analysis alone).
+//! sent as incremental changes 60 ms apart (a fast typist's pace; closer
+//! edits are a burst, which the server debounces). Printed: median and
+//! best over the runs, with the default debounce and with none.
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-lsp [RUNS]`
 
@@ -67,6 +68,9 @@ fn measure(text: &str, debounce: Duration, runs: usize) -> (f64, f64) {
                 "",
             )
         };
+        // A pause between edits, as between keystrokes, so each edit is a
+        // lone one and not part of a burst (which the server debounces).
+        std::thread::sleep(Duration::from_millis(60));
         let start = Instant::now();
         send(
             Notification::new(

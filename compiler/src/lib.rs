@@ -15,6 +15,7 @@ pub mod ltl;
 pub mod model;
 pub mod parse;
 pub mod poset;
+pub mod relocate;
 pub mod source;
 pub mod suggest;
 pub mod syntax;

@@ -12,6 +12,7 @@ use dexter_grammar::pest::iterators::Pair;
 use dexter_grammar::{DexterParser, Rule};
 
 use crate::diagnostic::{Code, Diagnostic};
+use crate::relocate::Relocate;
 use crate::source::{FileId, Span};
 use crate::syntax::*;
 
@@ -39,6 +40,35 @@ pub struct Parsed {
 }
 
 pub fn parse_file(file: FileId, text: &str) -> Parsed {
+    parse_items(file, text, None)
+}
+
+/// The items of the last parse of a file that parsed cleanly, by their
+/// text, for [`parse_file_reusing`].
+#[derive(Clone, Debug, Default)]
+pub struct ItemCache {
+    items: std::collections::HashMap<String, CachedItem>,
+}
+
+#[derive(Clone, Debug)]
+struct CachedItem {
+    start: usize,
+    /// Where the item ended, from its start.
+    len: usize,
+    item: Option<Item>,
+    diagnostics: Vec<Diagnostic>,
+}
+
+/// [`parse_file`], reusing from `cache` every item whose text (up to the
+/// next item) is unchanged; the cache then holds this parse's items. An
+/// item's parse depends only on that text, so the result is the same as
+/// `parse_file`'s: an edit costs the items it touches, not the file.
+pub fn parse_file_reusing(file: FileId, text: &str, cache: &mut ItemCache) -> Parsed {
+    parse_items(file, text, Some(cache))
+}
+
+fn parse_items(file: FileId, text: &str, mut cache: Option<&mut ItemCache>) -> Parsed {
+    let mut previous = cache.as_deref_mut().map(|c| std::mem::take(&mut c.items));
     static LIMITS: std::sync::Once = std::sync::Once::new();
     LIMITS.call_once(|| {
         dexter_grammar::pest::set_call_limit(std::num::NonZeroUsize::new(CALL_LIMIT));
@@ -76,17 +106,41 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
             pos = end;
             continue;
         }
-        let result = DexterParser::parse(Rule::item, &text[pos..end]);
+        let slice = &text[pos..end];
+        // An item's text seen last time: moved, not parsed. (Taken out, so a
+        // text that occurs twice is parsed the second time.)
+        if let Some(mut cached) = previous.as_mut().and_then(|p| p.remove(slice)) {
+            let delta = pos as isize - cached.start as isize;
+            cached.item.relocate(file, delta);
+            cached.diagnostics.relocate(file, delta);
+            cached.start = pos;
+            parsed.items.extend(cached.item.clone());
+            parsed.diagnostics.extend(cached.diagnostics.iter().cloned());
+            pos += cached.len;
+            if let Some(cache) = cache.as_deref_mut() {
+                cache.items.insert(slice.to_string(), cached);
+            }
+            continue;
+        }
+        let result = DexterParser::parse(Rule::item, slice);
         match result {
             Ok(mut pairs) => {
                 let Some(pair) = pairs.next() else { break };
                 let item_end = pos + pair.as_span().end();
+                let first_diagnostic = parsed.diagnostics.len();
                 let mut lower = Lower { file, text, offset: pos, diagnostics: &mut parsed.diagnostics };
-                if let Some(item) = lower.item(pair) {
-                    parsed.items.push(item);
+                let item = lower.item(pair);
+                if let Some(cache) = cache.as_deref_mut() {
+                    let diagnostics = parsed.diagnostics[first_diagnostic..].to_vec();
+                    // A zero-length item cannot happen (every item starts
+                    // with a keyword), but never loop forever on one.
+                    let len = (item_end - pos).max(1);
+                    cache.items.insert(
+                        slice.to_string(),
+                        CachedItem { start: pos, len, item: item.clone(), diagnostics },
+                    );
                 }
-                // A zero-length item cannot happen (every item starts with a
-                // keyword), but never loop forever on one.
+                parsed.items.extend(item);
                 pos = item_end.max(pos + 1);
             }
             Err(_) => {

@@ -10,7 +10,7 @@ use std::io;
 use std::path::{Component, Path, PathBuf};
 
 use crate::diagnostic::{Code, Diagnostic};
-use crate::parse::{Parsed, parse_file};
+use crate::parse::{ItemCache, parse_file, parse_file_reusing};
 use crate::source::{FileId, SourceMap, Span};
 use crate::syntax::Item;
 
@@ -149,9 +149,10 @@ impl Workspace {
         Self::load_cached(fs, roots, &mut ParseCache::default())
     }
 
-    /// [`Workspace::load`], taking the parse of each file whose text and id
-    /// are those of the last load from `cache` instead of parsing it again.
-    /// Afterwards the cache holds exactly the files of this load.
+    /// [`Workspace::load`], reusing from `cache` the parsed items of the
+    /// last load whose text is unchanged (so an unchanged file is not
+    /// parsed again, and an edited one only where it changed). Afterwards
+    /// the cache holds exactly the files of this load.
     pub fn load_cached(
         fs: &dyn FileSystem,
         roots: &[PathBuf],
@@ -252,17 +253,26 @@ impl Workspace {
 #[derive(Debug, Default)]
 pub struct ParseCache {
     entries: HashMap<PathBuf, CachedParse>,
-    /// Files of the last load whose parse was reused, and those parsed.
+    /// Files of the last load that were unchanged, and those that changed
+    /// (or are new).
     pub hits: usize,
     pub misses: usize,
+    /// Whether to keep anything: a one-off load (`Workspace::load`, the
+    /// CLI) parses plainly instead of storing each item.
+    reuse_items: bool,
+}
+
+impl ParseCache {
+    /// A cache kept from one load to the next, as an editor does.
+    pub fn for_editing() -> Self {
+        ParseCache { reuse_items: true, ..ParseCache::default() }
+    }
 }
 
 #[derive(Debug)]
 struct CachedParse {
-    /// Spans name the file's id, so a parse is only reused under the same id.
-    id: FileId,
     text: String,
-    parsed: Parsed,
+    items: ItemCache,
 }
 
 struct Loader<'fs> {
@@ -304,18 +314,21 @@ impl Loader<'_> {
         }
 
         let text = &self.ws.sources.get(id).text;
-        let parsed = match self.cache.entries.get(&identity) {
-            Some(cached) if cached.id == id && cached.text == *text => {
+        let parsed = if self.cache.reuse_items {
+            let entry = self.cache.entries.remove(&identity);
+            if entry.as_ref().is_some_and(|e| e.text == *text) {
                 self.cache.hits += 1;
-                cached.parsed.clone()
-            }
-            _ => {
+            } else {
                 self.cache.misses += 1;
-                let parsed = parse_file(id, text);
-                let entry = CachedParse { id, text: text.clone(), parsed: parsed.clone() };
-                self.cache.entries.insert(identity, entry);
-                parsed
             }
+            let mut items = entry.map(|e| e.items).unwrap_or_default();
+            // Every item of an unchanged file is reused; of a changed one,
+            // all but those the edit touched.
+            let parsed = parse_file_reusing(id, text, &mut items);
+            self.cache.entries.insert(identity, CachedParse { text: text.clone(), items });
+            parsed
+        } else {
+            parse_file(id, text)
         };
         self.ws.diagnostics.extend(parsed.diagnostics);
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();

@@ -100,7 +100,6 @@ pub struct Work {
     pub reused_checks: usize,
 }
 
-#[derive(Default)]
 pub struct Analysis {
     parses: ParseCache,
     units: HashMap<PathBuf, CachedUnit>,
@@ -108,6 +107,19 @@ pub struct Analysis {
     published: HashMap<PathBuf, Vec<lsp_types::Diagnostic>>,
     pub snapshot: Option<Snapshot>,
     pub work: Work,
+}
+
+impl Default for Analysis {
+    fn default() -> Self {
+        Analysis {
+            parses: ParseCache::for_editing(),
+            units: HashMap::new(),
+            folder_files: Vec::new(),
+            published: HashMap::new(),
+            snapshot: None,
+            work: Work::default(),
+        }
+    }
 }
 
 impl Analysis {

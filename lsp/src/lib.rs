@@ -8,7 +8,8 @@
 //! (declarations and uses of top-level names), [`features`] (hover,
 //! definition, references, symbols, completion, rename, formatting),
 //! [`overlay`] (open buffers over the disk), [`position`] (UTF-16
-//! positions), [`uri`] (`file:` URIs).
+//! positions), [`uri`] (`file:` URIs), [`transport`] (stdio frames, skipping
+//! unreadable ones).
 
 pub mod analysis;
 pub mod features;
@@ -16,6 +17,7 @@ pub mod index;
 pub mod overlay;
 pub mod position;
 pub mod server;
+pub mod transport;
 pub mod uri;
 
 pub use server::{Server, run_stdio};

@@ -1,11 +1,12 @@
 //! The message loop: the protocol's lifecycle, document synchronisation,
 //! debouncing, and each request turned into a call to [`crate::features`].
 //!
-//! One thread handles messages in order (`lsp-server` delivers them so), so
-//! an edit is never reordered with a request. A burst of `didChange` is
-//! debounced: analysis runs once the client has been quiet for
-//! [`DEFAULT_DEBOUNCE`], or at once when a request needs it, so a request
-//! is always answered for the latest version. Lifecycle: before
+//! One thread handles messages in order, so an edit is never reordered with
+//! a request. An edit that comes alone is analysed as soon as no other
+//! message is waiting; edits closer together than [`DEFAULT_DEBOUNCE`] are a
+//! burst, analysed once the client has been quiet that long. A request
+//! that comes meanwhile is answered after analysing, so always for the
+//! latest version. Lifecycle: before
 //! `initialize`, requests get `ServerNotInitialized`; after `shutdown`,
 //! `InvalidRequest`; `exit` ends the loop (status 0 after a shutdown, 1
 //! otherwise). No message can end it otherwise: handlers return errors as
@@ -50,8 +51,13 @@ pub struct Server {
     phase: Phase,
     pub overlay: Overlay,
     pub analysis: Analysis,
-    /// When the last unanalysed edit came in.
+    /// When the last unanalysed edit of a burst came in.
     dirty_since: Option<Instant>,
+    /// An unanalysed edit that came alone: analysed as soon as no other
+    /// message is waiting.
+    urgent: bool,
+    /// When the last edit came in, to tell a burst from a lone edit.
+    last_edit: Option<Instant>,
     pub debounce: Duration,
     sender: Sender,
 }
@@ -61,10 +67,10 @@ pub type Sender = Box<dyn Fn(Message)>;
 
 /// Serves on stdin/stdout until `exit`; the process's exit status.
 pub fn run_stdio() -> u8 {
-    let (connection, io_threads) = Connection::stdio();
+    let (connection, writer) = crate::transport::stdio();
     let status = Server::serve(&connection, DEFAULT_DEBOUNCE);
     drop(connection);
-    let _ = io_threads.join();
+    let _ = writer.join();
     status
 }
 
@@ -75,6 +81,8 @@ impl Server {
             overlay: Overlay::new(None),
             analysis: Analysis::default(),
             dirty_since: None,
+            urgent: false,
+            last_edit: None,
             debounce,
             sender,
         }
@@ -106,6 +114,10 @@ impl Server {
             };
             if let Some(status) = server.handle(message) {
                 return status;
+            }
+            // Messages already waiting (more edits, say) are handled first.
+            if server.urgent && connection.receiver.is_empty() {
+                server.refresh();
             }
         }
     }
@@ -168,7 +180,7 @@ impl Server {
             }
             (Phase::Running, method) => {
                 // A request is answered for the latest edits.
-                if self.dirty_since.is_some() {
+                if self.dirty_since.is_some() || self.urgent {
                     self.refresh();
                 }
                 self.running_request(method, request.params)
@@ -222,12 +234,12 @@ impl Server {
                     document.lines = crate::position::LineIndex::new(&document.text);
                 }
                 document.version = params.text_document.version;
-                self.dirty_since = Some(Instant::now());
+                self.edited();
             }
             DidSaveTextDocument::METHOD => {
                 // A save may have created files others import.
                 self.analysis.scan_folder(&self.overlay);
-                self.dirty_since = Some(Instant::now());
+                self.edited();
             }
             DidCloseTextDocument::METHOD => {
                 let Ok(params) = parse::<DidCloseTextDocumentParams>(notification.params) else { return };
@@ -239,9 +251,24 @@ impl Server {
         }
     }
 
+    /// An edit came in: a lone one is analysed at once (when no message is
+    /// waiting), one of a burst once the burst is over.
+    fn edited(&mut self) {
+        let now = Instant::now();
+        let in_burst = self.last_edit.is_some_and(|last| now - last < self.debounce);
+        self.last_edit = Some(now);
+        if in_burst || self.dirty_since.is_some() {
+            self.dirty_since = Some(now);
+            self.urgent = false;
+        } else {
+            self.urgent = true;
+        }
+    }
+
     /// Analyses now and publishes what changed.
     pub fn refresh(&mut self) {
         self.dirty_since = None;
+        self.urgent = false;
         for (path, diagnostics) in self.analysis.refresh(&self.overlay) {
             let Some(uri) = uri::from_path(&path) else { continue };
             let version = self.overlay.get(&path).map(|d| d.version);

@@ -327,3 +327,44 @@ fn diagnostics_are_those_of_check_json_on_the_shipped_missions() {
     expected.sort_by(|a, b| format!("{a:?}").cmp(&format!("{b:?}")));
     assert_eq!(published(&h), expected);
 }
+
+#[test]
+fn a_burst_of_edits_is_analysed_once_and_requests_see_the_latest() {
+    let (server, client) = lsp_server::Connection::memory();
+    let debounce = Duration::from_millis(200);
+    let thread = std::thread::spawn(move || Server::serve(&server, debounce));
+    let root = std::env::temp_dir().join(format!("dexter-lsp-burst-{}", std::process::id()));
+    let uri = dexter_lsp::uri::from_path(&root.join("m.dx")).unwrap().as_str().to_string();
+    let send = |m: Message| client.sender.send(m).unwrap();
+    send(Request::new(RequestId::from(1), "initialize".into(), json!({ "capabilities": {} })).into());
+    send(Notification::new("initialized".into(), json!({})).into());
+    let open =
+        json!({ "textDocument": { "uri": uri, "languageId": "dexter", "version": 0, "text": "task t\n" } });
+    send(Notification::new("textDocument/didOpen".into(), open).into());
+    for version in 1..=20 {
+        let text = format!("task t{version} \"version {version}\"\n");
+        let change = json!({ "textDocument": { "uri": uri, "version": version }, "contentChanges": [{ "text": text }] });
+        send(Notification::new("textDocument/didChange".into(), change).into());
+    }
+    // Asked at once, before the burst's quiet time: answered for version 20.
+    let hover = json!({ "textDocument": { "uri": uri }, "position": { "line": 0, "character": 6 } });
+    send(Request::new(RequestId::from(2), "textDocument/hover".into(), hover).into());
+    let mut published = Vec::new();
+    let answer = loop {
+        match client.receiver.recv_timeout(Duration::from_secs(10)).unwrap() {
+            Message::Response(r) if r.id == RequestId::from(2) => break r,
+            Message::Notification(n) if n.method == "textDocument/publishDiagnostics" => {
+                published.push(n.params["version"].clone())
+            }
+            _ => {}
+        }
+    };
+    let hover = answer.response_result.unwrap();
+    assert!(hover["contents"]["value"].as_str().unwrap().contains("version 20"), "{hover}");
+    // Opening, at most one lone edit, and the rest of the burst together.
+    assert!(published.len() <= 3, "{published:?}");
+    assert_eq!(published.last(), Some(&json!(20)));
+    send(Request::new(RequestId::from(3), "shutdown".into(), json!(null)).into());
+    send(Notification::new("exit".into(), json!(null)).into());
+    assert_eq!(thread.join().unwrap(), 0);
+}
