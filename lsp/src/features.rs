@@ -12,7 +12,7 @@ use dexter_compiler::workspace::Workspace;
 use dexter_grammar::{KEYWORDS, RESERVED};
 
 use crate::analysis::Snapshot;
-use crate::index::{Decl, DeclId, DeclKind, Index};
+use crate::index::{Decl, DeclKind, Index};
 
 /// Markdown describing a declaration: its signature, description, units,
 /// a robot's skills, a feature's attributes.
@@ -146,12 +146,85 @@ pub fn rename(
     Ok(index.references(id))
 }
 
-/// A declaration's id and data, for symbol lists.
-pub fn declarations(snapshot: &mut Snapshot, file: FileId) -> Vec<(DeclId, Decl)> {
-    let index = snapshot.index();
-    index.decls.get(file.0 as usize).map_or(Vec::new(), |decls| {
-        decls.iter().enumerate().map(|(i, d)| (DeclId { file, index: i }, d.clone())).collect()
-    })
+/// One entry of a document's outline.
+#[derive(Debug)]
+pub struct OutlineEntry {
+    pub name: String,
+    pub detail: &'static str,
+    pub kind: OutlineKind,
+    pub span: Span,
+    pub name_span: Span,
+    pub children: Vec<OutlineEntry>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutlineKind {
+    Decl(DeclKind),
+    Attribute,
+    Mission,
+    Strategy,
+    Policy,
+}
+
+/// The items of a file in order: declarations (a feature with its
+/// attributes), the mission, strategies and the policy.
+pub fn outline(snapshot: &mut Snapshot, file: FileId) -> Vec<OutlineEntry> {
+    let ws = &snapshot.ws;
+    let Some(parsed) = ws.files.get(file.0 as usize) else { return Vec::new() };
+    let mut out = Vec::new();
+    for item in &parsed.items {
+        let entry = |name: &str, detail, kind, span: Span, name_span: Span| OutlineEntry {
+            name: name.to_string(),
+            detail,
+            kind,
+            span,
+            name_span,
+            children: Vec::new(),
+        };
+        out.push(match item {
+            Item::World(w) => {
+                entry(&w.name.text, "world", OutlineKind::Decl(DeclKind::World), w.span, w.name.span)
+            }
+            Item::Feature(f) => OutlineEntry {
+                children: f
+                    .attributes
+                    .iter()
+                    .map(|a| entry(&a.name.text, "attribute", OutlineKind::Attribute, a.span, a.name.span))
+                    .collect(),
+                ..entry(&f.name.text, "feature", OutlineKind::Decl(DeclKind::Feature), f.span, f.name.span)
+            },
+            Item::Skill(x) => {
+                entry(&x.name.text, "skill", OutlineKind::Decl(DeclKind::Skill), x.span, x.name.span)
+            }
+            Item::Robot(x) => {
+                entry(&x.name.text, "robot", OutlineKind::Decl(DeclKind::Robot), x.span, x.name.span)
+            }
+            Item::Task(x) => {
+                entry(&x.name.text, "task", OutlineKind::Decl(DeclKind::Task), x.span, x.name.span)
+            }
+            Item::Mission(m) => {
+                let name =
+                    m.description.as_ref().map_or("mission", |d| d.value.lines().next().unwrap_or("mission"));
+                entry(name, "mission", OutlineKind::Mission, m.span, m.head)
+            }
+            Item::Strategy(x) => {
+                let name = x
+                    .description
+                    .as_ref()
+                    .map_or(x.task.name.text.clone(), |d| format!("{} ({})", x.task.name.text, d.value));
+                entry(&name, "strategy", OutlineKind::Strategy, x.span, x.task.name.span)
+            }
+            Item::Policy(p) => entry("policy", "policy", OutlineKind::Policy, p.span, p.span),
+            Item::Broken(b) => match DeclKind::from_keyword(&b.keyword) {
+                Some(kind) => {
+                    entry(&b.name.text, "broken", OutlineKind::Decl(kind), b.name.span, b.name.span)
+                }
+                None => continue,
+            },
+            Item::Import(_) => continue,
+        });
+    }
+    out
 }
 
 /// Every declaration whose name contains `query` (ignoring case).

@@ -31,7 +31,7 @@ impl DeclKind {
         }
     }
 
-    fn from_keyword(keyword: &str) -> Option<Self> {
+    pub fn from_keyword(keyword: &str) -> Option<Self> {
         Some(match keyword {
             "world" => DeclKind::World,
             "feature" => DeclKind::Feature,

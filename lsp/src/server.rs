@@ -340,20 +340,9 @@ impl Server {
                 else {
                     return Ok(Value::Null);
                 };
-                let mut symbols = Vec::new();
-                for (_, decl) in features::declarations(snapshot, file) {
-                    #[allow(deprecated)] // `deprecated` is a required field of the type
-                    symbols.push(DocumentSymbol {
-                        name: decl.name.clone(),
-                        detail: Some(decl.kind.keyword().into()),
-                        kind: symbol_kind(decl.kind),
-                        tags: None,
-                        deprecated: None,
-                        range: snapshot.range(decl.item_span),
-                        selection_range: snapshot.range(decl.name_span),
-                        children: None,
-                    });
-                }
+                let outline = features::outline(snapshot, file);
+                let symbols: Vec<DocumentSymbol> =
+                    outline.iter().map(|e| document_symbol(snapshot, e)).collect();
                 to_value(DocumentSymbolResponse::Nested(symbols))
             }
             WorkspaceSymbolRequest::METHOD => {
@@ -462,6 +451,27 @@ fn location(
 ) -> Option<Location> {
     let uri = snapshot.uri(overlay, span.file)?;
     Some(Location::new(uri, snapshot.range(span)))
+}
+
+fn document_symbol(snapshot: &mut Snapshot, entry: &features::OutlineEntry) -> DocumentSymbol {
+    let children: Vec<DocumentSymbol> = entry.children.iter().map(|c| document_symbol(snapshot, c)).collect();
+    #[allow(deprecated)] // `deprecated` is a required field of the type
+    DocumentSymbol {
+        name: entry.name.clone(),
+        detail: Some(entry.detail.into()),
+        kind: match entry.kind {
+            features::OutlineKind::Decl(kind) => symbol_kind(kind),
+            features::OutlineKind::Attribute => SymbolKind::FIELD,
+            features::OutlineKind::Mission => SymbolKind::MODULE,
+            features::OutlineKind::Strategy => SymbolKind::OBJECT,
+            features::OutlineKind::Policy => SymbolKind::PROPERTY,
+        },
+        tags: None,
+        deprecated: None,
+        range: snapshot.range(entry.span),
+        selection_range: snapshot.range(entry.name_span),
+        children: (!children.is_empty()).then_some(children),
+    }
 }
 
 fn symbol_kind(kind: DeclKind) -> SymbolKind {

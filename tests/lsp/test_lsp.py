@@ -265,7 +265,9 @@ async def test_symbols_and_formatting(client: LanguageClient, workspace: Path):
     symbols = await client.text_document_document_symbol_async(
         types.DocumentSymbolParams(text_document=types.TextDocumentIdentifier(uri=doc))
     )
-    assert {"fire", "depot_yard", "fire_drone", "extinguish"} <= {s.name for s in symbols}
+    names = {s.name for s in symbols}
+    assert {"fire", "depot_yard", "fire_drone", "extinguish", "Put out every fire"} <= names
+    assert "extinguish (smother with sand)" in names
     found = await client.workspace_symbol_async(types.WorkspaceSymbolParams(query="extinguisher"))
     assert any(s.name == "pick_extinguisher" and s.location.uri == uri(workspace / FLEET) for s in found)
 
