@@ -80,6 +80,16 @@ pub fn describe(ws: &Workspace, file: FileId, decl: &Decl) -> String {
 
 pub fn hover(snapshot: &mut Snapshot, file: FileId, offset: usize) -> Option<(String, Span)> {
     let index = snapshot.index();
+    if let Some(local) = index.local_at(file, offset).cloned() {
+        let id = index.resolve(file, &local.kind)?;
+        let decl = index.decl(id).clone();
+        let var = snapshot.ws.sources.text(local.binding).to_string();
+        let head = match &local.attribute {
+            Some(attribute) => format!("attribute `{attribute}` of `{var}`, a `{}`", local.kind),
+            None => format!("`{var}`: an observed `{}`", local.kind),
+        };
+        return Some((format!("{head}\n\n{}", describe(&snapshot.ws, id.file, &decl)), local.span));
+    }
     let id = index.at(file, offset)?;
     let decl = index.decl(id).clone();
     let span = name_span_at(index, file, offset).unwrap_or(decl.name_span);
@@ -105,6 +115,9 @@ pub fn definition(snapshot: &mut Snapshot, file: FileId, offset: usize) -> Optio
     let index = snapshot.index();
     if let Some(imported) = index.import_at(file, offset) {
         return Some(Span::new(imported, 0, 0));
+    }
+    if let Some(local) = index.local_at(file, offset) {
+        return Some(local.binding);
     }
     index.at(file, offset).map(|id| index.decl(id).name_span)
 }
@@ -295,6 +308,21 @@ pub fn complete(snapshot: &mut Snapshot, file: FileId, text: &str, offset: usize
         return visible
             .iter()
             .filter(|(_, d)| d.kind == DeclKind::Skill && skills.as_ref().is_none_or(|s| s.contains(&d.name)))
+            .map(|(f, d)| decl_completion(ws, *f, d))
+            .collect();
+    }
+    // Where one kind of name fits: a place (`at nearest _`, `when _`), a
+    // skill (a robot's `can _, _`), a task (`prioritize _ over _`).
+    let only = match last_word(before_word) {
+        "nearest" | "when" => Some(DeclKind::Feature),
+        "prioritize" | "over" | "strategy" => Some(DeclKind::Task),
+        _ if line.trim_start().starts_with("can ") => Some(DeclKind::Skill),
+        _ => None,
+    };
+    if let Some(kind) = only {
+        return visible
+            .iter()
+            .filter(|(_, d)| d.kind == kind)
             .map(|(f, d)| decl_completion(ws, *f, d))
             .collect();
     }

@@ -63,8 +63,21 @@ pub struct Use {
     pub span: Span,
 }
 
+/// A variable of a reactive rule (`on fire f ...`): where it is written,
+/// where it is bound, and the feature kind it stands for; on `f.size`, the
+/// attribute too.
+#[derive(Clone, Debug)]
+pub struct Local {
+    pub span: Span,
+    pub binding: Span,
+    pub kind: String,
+    pub attribute: Option<String>,
+}
+
 #[derive(Debug, Default)]
 pub struct Index {
+    /// Variables and attribute names of rules per file, in source order.
+    pub locals: Vec<Vec<Local>>,
     /// Declarations per file, in source order.
     pub decls: Vec<Vec<Decl>>,
     /// Uses per file, in source order.
@@ -88,12 +101,21 @@ impl Index {
         for (i, file) in ws.files.iter().enumerate() {
             let mut decls = Vec::new();
             let mut uses = Vec::new();
+            let mut locals = Vec::new();
             for (n, item) in file.items.iter().enumerate() {
                 if let Some(decl) = declaration(item, n) {
                     decls.push(decl);
                 }
                 uses_in(item, &mut uses);
+                if let Item::Mission(mission) = item {
+                    for statement in &mission.statements {
+                        if let Statement::Rule(rule) = statement {
+                            rule_locals(rule, &mut locals);
+                        }
+                    }
+                }
             }
+            index.locals.push(locals);
             uses.sort_by_key(|u| u.span.start);
             index.decls.push(decls);
             index.uses.push(uses);
@@ -130,6 +152,11 @@ impl Index {
         }
         let used = self.uses.get(f)?.iter().find(|u| touches(u.span))?;
         self.resolve(file, &used.name)
+    }
+
+    /// The rule variable or attribute name at `offset`.
+    pub fn local_at(&self, file: FileId, offset: usize) -> Option<&Local> {
+        self.locals.get(file.0 as usize)?.iter().find(|l| l.span.start <= offset && offset <= l.span.end)
     }
 
     /// The file an import's path at `offset` loads.
@@ -246,13 +273,46 @@ fn uses_in(item: &Item, uses: &mut Vec<Use>) {
 fn formula_uses(formula: &Formula, uses: &mut Vec<Use>) {
     // Formulas are at most `MAX_FORMULA_OPERATORS` deep (the parser's bound),
     // so recursion is safe.
+    let mut tasks = Vec::new();
+    formula_tasks(formula, &mut tasks);
+    tasks.iter().for_each(|t| push(uses, &t.name));
+}
+
+/// The variables a rule binds (`fire f`), and their uses in its condition
+/// (`f.size`, with the attribute) and its body (`extinguish(f)`).
+fn rule_locals(rule: &ReactiveRule, out: &mut Vec<Local>) {
+    let bound = |name: &str| rule.observations.iter().find(|o| o.var.text == name);
+    for observation in &rule.observations {
+        let (span, kind) = (observation.var.span, observation.kind.text.clone());
+        out.push(Local { span, binding: span, kind, attribute: None });
+    }
+    for comparison in &rule.condition {
+        if let Some(observation) = bound(&comparison.var.text) {
+            let (binding, kind) = (observation.var.span, observation.kind.text.clone());
+            out.push(Local { span: comparison.var.span, binding, kind: kind.clone(), attribute: None });
+            let attribute = Some(comparison.attribute.text.clone());
+            out.push(Local { span: comparison.attribute.span, binding, kind, attribute });
+        }
+    }
+    let mut tasks = Vec::new();
+    formula_tasks(&rule.body, &mut tasks);
+    for arg in tasks.iter().flat_map(|t| &t.args) {
+        if let Some(observation) = bound(&arg.text) {
+            let (binding, kind) = (observation.var.span, observation.kind.text.clone());
+            out.push(Local { span: arg.span, binding, kind, attribute: None });
+        }
+    }
+    out.sort_by_key(|l| l.span.start);
+}
+
+fn formula_tasks<'f>(formula: &'f Formula, out: &mut Vec<&'f TaskRef>) {
     match &formula.kind {
         FormulaKind::Bool(_) => {}
-        FormulaKind::Task(task) => push(uses, &task.name),
-        FormulaKind::Unary(_, inner) => formula_uses(inner, uses),
+        FormulaKind::Task(task) => out.push(task),
+        FormulaKind::Unary(_, inner) => formula_tasks(inner, out),
         FormulaKind::Binary(_, left, right) => {
-            formula_uses(left, uses);
-            formula_uses(right, uses);
+            formula_tasks(left, out);
+            formula_tasks(right, out);
         }
     }
 }

@@ -155,6 +155,11 @@ async def test_hover_shows_description_units_skills_and_attributes(client: Langu
     # A feature: its attributes.
     feature = await hover("on fire f", delta=4)
     assert "`size`: small | large" in feature
+    # A rule's variable, and an attribute in its condition.
+    variable = await hover("on victim v and fire f where v.severity", delta=len("on victim v and fire f where "))
+    assert "an observed `victim`" in variable
+    attribute = await hover("on victim v and fire f where v.severity", delta=len("on victim v and fire f where v.s"))
+    assert "attribute `severity`" in attribute and "mild | severe" in attribute
 
 
 async def test_definition_and_references_across_files(client: LanguageClient, workspace: Path):
@@ -211,6 +216,9 @@ async def test_completion_of_keywords_names_skills_and_values(client: LanguageCl
     # A robot type's skills after `does`.
     skills = await complete(text.replace("    fetch:     manipulation_uav does pick_extinguisher", "    fetch:     manipulation_uav does "), "manipulation_uav does ")
     assert "pick_extinguisher" in skills and "refill_water" not in skills
+    # A place after `nearest`: feature kinds only.
+    places = await complete(text.replace("pick_extinguisher at nearest extinguisher_depot", "pick_extinguisher at nearest "), "at nearest ")
+    assert {"extinguisher_depot", "water_reservoir", "fire"} <= places and "survey" not in places
     # Keywords and names in scope (from imports too).
     anywhere = await complete(text.replace("    always inspect", "    always \n    always inspect"), "    always ")
     assert {"eventually", "explore", "survey", "fire"} <= anywhere
