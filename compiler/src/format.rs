@@ -21,7 +21,7 @@
 
 use dexter_grammar::RESERVED;
 
-use crate::diagnostic::Diagnostic;
+use crate::diagnostic::{Code, Diagnostic};
 use crate::parse::parse_file;
 use crate::source::FileId;
 
@@ -37,13 +37,19 @@ pub enum FormatError {
 /// The canonical layout of `text`, or why it cannot be given.
 pub fn format_source(text: &str) -> Result<String, FormatError> {
     let file = FileId(0);
-    let before = parse_file(file, text);
-    if !before.diagnostics.is_empty() {
-        return Err(FormatError::Syntax(before.diagnostics));
+    // A file of comments only declares nothing (E0005), but lays out fine.
+    let syntax_errors = |parsed: crate::parse::Parsed| {
+        let errors: Vec<Diagnostic> =
+            parsed.diagnostics.into_iter().filter(|d| d.code != Code::EmptyFile).collect();
+        (parsed.items, errors)
+    };
+    let (before, errors) = syntax_errors(parse_file(file, text));
+    if !errors.is_empty() {
+        return Err(FormatError::Syntax(errors));
     }
     let formatted = layout(&tokens(text));
-    let after = parse_file(file, &formatted);
-    if !after.diagnostics.is_empty() || strip_spans(&before.items) != strip_spans(&after.items) {
+    let (after, errors) = syntax_errors(parse_file(file, &formatted));
+    if !errors.is_empty() || strip_spans(&before) != strip_spans(&after) {
         return Err(FormatError::Changed);
     }
     Ok(formatted)

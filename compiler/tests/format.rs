@@ -70,6 +70,12 @@ fn formulas_and_conditions() {
 }
 
 #[test]
+fn a_file_of_comments_only_is_formatted() {
+    assert_eq!(formatted("\n\n// nothing yet   \n\n\n/* later */\n"), "// nothing yet\n\n/* later */\n");
+    assert_eq!(formatted(""), "");
+}
+
+#[test]
 fn blank_lines_at_block_edges_and_file_ends_go() {
     assert_eq!(
         formatted("\n\nworld w {\n\n   area 1 m x 1 m\n\n}\n\n\n"),
