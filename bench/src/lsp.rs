@@ -5,9 +5,9 @@
 //! fixing a typo in one robot's skill list, near the middle of the file,
 //! sent as incremental changes 60 ms apart (a fast typist's pace; closer
 //! edits are a burst, which the server debounces). Printed: median and
-//! best over the runs, with the default debounce and with none.
+//! best over the runs, with the default debounce or the one given.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-lsp [RUNS]`
+//! Usage: `cargo run --release -p dexter-bench --no-default-features --bin bench-lsp [RUNS [DEBOUNCE_MS]]`
 
 mod generate;
 
@@ -17,19 +17,22 @@ use lsp_server::{Connection, Message, Notification, Request, RequestId};
 use serde_json::json;
 
 fn main() {
-    let runs: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
+    let mut args = std::env::args().skip(1);
+    let runs: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(30);
+    // One configuration per process: a second server in the same process
+    // measured slower (the first one's freed memory), whichever ran second.
+    let debounce = args
+        .next()
+        .and_then(|a| a.parse().ok())
+        .map_or(dexter_lsp::server::DEFAULT_DEBOUNCE, Duration::from_millis);
     let text = generate::mission(10_000);
     let lines = text.lines().count();
-    println!("bench-lsp: didChange -> publishDiagnostics, {lines} lines, {runs} edits each (median / best)");
-    for debounce in [dexter_lsp::server::DEFAULT_DEBOUNCE, Duration::ZERO] {
-        let (median, best) = measure(&text, debounce, runs);
-        println!(
-            "  debounce {:>2} ms: {:7.2} ms / {:7.2} ms   target: under 30 ms",
-            debounce.as_millis(),
-            median,
-            best
-        );
-    }
+    println!("bench-lsp: didChange -> publishDiagnostics, {lines} lines, {runs} edits (median / best)");
+    let (median, best) = measure(&text, debounce, runs);
+    println!(
+        "  debounce {:>2} ms: {median:7.2} ms / {best:7.2} ms   target: under 30 ms",
+        debounce.as_millis()
+    );
 }
 
 fn measure(text: &str, debounce: Duration, runs: usize) -> (f64, f64) {

@@ -47,11 +47,12 @@ pub fn parse_file(file: FileId, text: &str) -> Parsed {
 /// text, for [`parse_file_reusing`].
 #[derive(Clone, Debug, Default)]
 pub struct ItemCache {
-    items: std::collections::HashMap<String, CachedItem>,
+    items: rustc_hash::FxHashMap<String, CachedItem>,
 }
 
 #[derive(Clone, Debug)]
 struct CachedItem {
+    file: FileId,
     start: usize,
     /// Where the item ended, from its start.
     len: usize,
@@ -109,16 +110,19 @@ fn parse_items(file: FileId, text: &str, mut cache: Option<&mut ItemCache>) -> P
         let slice = &text[pos..end];
         // An item's text seen last time: moved, not parsed. (Taken out, so a
         // text that occurs twice is parsed the second time.)
-        if let Some(mut cached) = previous.as_mut().and_then(|p| p.remove(slice)) {
+        if let Some((key, mut cached)) = previous.as_mut().and_then(|p| p.remove_entry(slice)) {
             let delta = pos as isize - cached.start as isize;
-            cached.item.relocate(file, delta);
-            cached.diagnostics.relocate(file, delta);
-            cached.start = pos;
+            // Items before the edit stay where they were.
+            if delta != 0 || cached.file != file {
+                cached.item.relocate(file, delta);
+                cached.diagnostics.relocate(file, delta);
+                (cached.file, cached.start) = (file, pos);
+            }
             parsed.items.extend(cached.item.clone());
             parsed.diagnostics.extend(cached.diagnostics.iter().cloned());
             pos += cached.len;
             if let Some(cache) = cache.as_deref_mut() {
-                cache.items.insert(slice.to_string(), cached);
+                cache.items.insert(key, cached);
             }
             continue;
         }
@@ -137,7 +141,7 @@ fn parse_items(file: FileId, text: &str, mut cache: Option<&mut ItemCache>) -> P
                     let len = (item_end - pos).max(1);
                     cache.items.insert(
                         slice.to_string(),
-                        CachedItem { start: pos, len, item: item.clone(), diagnostics },
+                        CachedItem { file, start: pos, len, item: item.clone(), diagnostics },
                     );
                 }
                 parsed.items.extend(item);
