@@ -10,7 +10,7 @@ use std::io;
 use std::path::{Component, Path, PathBuf};
 
 use crate::diagnostic::{Code, Diagnostic};
-use crate::parse::parse_file;
+use crate::parse::{ItemCache, parse_file, parse_file_reusing};
 use crate::source::{FileId, SourceMap, Span};
 use crate::syntax::Item;
 
@@ -146,7 +146,21 @@ impl Workspace {
     /// Loads `roots` and, transitively, what they import. Roots that cannot
     /// be read are returned as errors; the rest is loaded anyway.
     pub fn load(fs: &dyn FileSystem, roots: &[PathBuf]) -> (Workspace, Vec<RootError>) {
-        let mut loader = Loader { fs, ws: Workspace::default(), by_identity: HashMap::new() };
+        Self::load_cached(fs, roots, &mut ParseCache::default())
+    }
+
+    /// [`Workspace::load`], reusing from `cache` the parsed items of the
+    /// last load whose text is unchanged (so an unchanged file is not
+    /// parsed again, and an edited one only where it changed). Afterwards
+    /// the cache holds exactly the files of this load.
+    pub fn load_cached(
+        fs: &dyn FileSystem,
+        roots: &[PathBuf],
+        cache: &mut ParseCache,
+    ) -> (Workspace, Vec<RootError>) {
+        cache.hits = 0;
+        cache.misses = 0;
+        let mut loader = Loader { fs, ws: Workspace::default(), by_identity: HashMap::new(), cache };
         let mut errors = Vec::new();
         for root in roots {
             if fs.is_dir(root) {
@@ -162,7 +176,9 @@ impl Workspace {
             }
         }
         loader.ws.report_cycles();
-        (loader.ws, errors)
+        let Loader { ws, by_identity, cache, .. } = loader;
+        cache.entries.retain(|identity, _| by_identity.contains_key(identity));
+        (ws, errors)
     }
 
     /// Every file reachable from `file` through imports, `file` included.
@@ -232,10 +248,38 @@ impl Workspace {
     }
 }
 
+/// The parses of the files of the last load, for [`Workspace::load_cached`]:
+/// an editor reloads after every edit, and only the edited file changed.
+#[derive(Debug, Default)]
+pub struct ParseCache {
+    entries: HashMap<PathBuf, CachedParse>,
+    /// Files of the last load that were unchanged, and those that changed
+    /// (or are new).
+    pub hits: usize,
+    pub misses: usize,
+    /// Whether to keep anything: a one-off load (`Workspace::load`, the
+    /// CLI) parses plainly instead of storing each item.
+    reuse_items: bool,
+}
+
+impl ParseCache {
+    /// A cache kept from one load to the next, as an editor does.
+    pub fn for_editing() -> Self {
+        ParseCache { reuse_items: true, ..ParseCache::default() }
+    }
+}
+
+#[derive(Debug)]
+struct CachedParse {
+    text: String,
+    items: ItemCache,
+}
+
 struct Loader<'fs> {
     fs: &'fs dyn FileSystem,
     ws: Workspace,
     by_identity: HashMap<PathBuf, FileId>,
+    cache: &'fs mut ParseCache,
 }
 
 impl Loader<'_> {
@@ -254,7 +298,7 @@ impl Loader<'_> {
         };
         let id = self.ws.sources.add(path.to_path_buf(), text);
         self.ws.files.push(ParsedFile::default());
-        self.by_identity.insert(identity, id);
+        self.by_identity.insert(identity.clone(), id);
 
         if let Some(at) = bad_byte {
             self.ws.diagnostics.push(
@@ -269,7 +313,23 @@ impl Loader<'_> {
             return id;
         }
 
-        let parsed = parse_file(id, &self.ws.sources.get(id).text);
+        let text = &self.ws.sources.get(id).text;
+        let parsed = if self.cache.reuse_items {
+            let entry = self.cache.entries.remove(&identity);
+            if entry.as_ref().is_some_and(|e| e.text == *text) {
+                self.cache.hits += 1;
+            } else {
+                self.cache.misses += 1;
+            }
+            let mut items = entry.map(|e| e.items).unwrap_or_default();
+            // Every item of an unchanged file is reused; of a changed one,
+            // all but those the edit touched.
+            let parsed = parse_file_reusing(id, text, &mut items);
+            self.cache.entries.insert(identity, CachedParse { text: text.clone(), items });
+            parsed
+        } else {
+            parse_file(id, text)
+        };
         self.ws.diagnostics.extend(parsed.diagnostics);
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut imports = Vec::new();
