@@ -11,7 +11,7 @@ use std::time::Duration;
 use dexter_host::llm::PluginProvider;
 use dexter_host::simulator::SimulatorPlugin;
 use dexter_host::watch::Watcher;
-use dexter_host::{ErrorKind, Host, Limits, OperatorConfig, Plugin, PluginError, Sandbox, World};
+use dexter_host::{ErrorKind, Grant, Host, Limits, OperatorConfig, Plugin, PluginError, Sandbox, World};
 
 fn host() -> Result<Host, PluginError> {
     Host::new(Host::default_cache())
@@ -38,6 +38,11 @@ fn describe(
 ) -> Result<Vec<String>, PluginError> {
     let plugin = open(host, path)?;
     let grant = operator.grant(&plugin, BTreeMap::new());
+    // The probe of a plugin being inspected gets the operator's settings
+    // but no network and no environment: inspecting an unknown plugin must
+    // not hand it a key or a way out.
+    let probe_grant =
+        Grant::config(operator.plugins.get(&plugin.name).map(|s| s.config.clone()).unwrap_or_default());
     let mut lines = Vec::new();
     let world = match &plugin.world {
         Some(w) => format!("{} {} ({})", w.world, w.version, w.export),
@@ -76,13 +81,13 @@ fn describe(
             }
             Some(World::LlmProvider) => {
                 let limits = Limits { deadline: std::time::Duration::from_secs(5), ..Limits::default() };
-                let sandbox = Sandbox::new(host, &plugin, limits, grant)?;
+                let sandbox = Sandbox::new(host, &plugin, limits, probe_grant)?;
                 let info = PluginProvider::new(&plugin, sandbox)?.plugin_info()?;
                 let models = if info.models.is_empty() { "-".to_string() } else { info.models.join(", ") };
                 lines.push(format!("probe    info() = {} {} (models: {models})", info.name, info.version));
             }
             Some(World::WorldSimulator) => {
-                let sandbox = Sandbox::new(host, &plugin, Limits::default(), grant)?;
+                let sandbox = Sandbox::new(host, &plugin, Limits::default(), probe_grant)?;
                 let state = SimulatorPlugin::new(&plugin, sandbox)?.snapshot()?;
                 lines.push(format!(
                     "probe    snapshot() = version {} ({} bytes)",

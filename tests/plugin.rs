@@ -108,30 +108,34 @@ fn check_watch_takes_each_new_build_that_passes_and_keeps_the_old_one_otherwise(
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    // A watchdog: if an expected line never comes, end the child so the
-    // test fails instead of hanging.
-    let pid = child.id();
+    // Lines arrive through a channel so a missing one fails the test after
+    // a minute instead of hanging it.
+    let (sender, received) = std::sync::mpsc::channel();
+    let stdout = child.stdout.take().unwrap();
     std::thread::spawn(move || {
-        std::thread::sleep(std::time::Duration::from_secs(60));
-        let _ = std::process::Command::new("kill").arg(pid.to_string()).status();
-    });
-    let mut wait_for = |needle: &str| {
-        for line in lines.by_ref() {
-            let line = line.unwrap();
-            if line.contains(needle) {
-                return line;
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if sender.send(line).is_err() {
+                return;
             }
         }
-        panic!("dexterc ended before printing {needle:?}");
+    });
+    let wait_for = |needle: &str, child: &mut std::process::Child| loop {
+        match received.recv_timeout(std::time::Duration::from_secs(60)) {
+            Ok(line) if line.contains(needle) => return line,
+            Ok(_) => {}
+            Err(_) => {
+                let _ = child.kill();
+                panic!("dexterc printed no {needle:?} within a minute");
+            }
+        }
     };
-    wait_for("watching");
+    wait_for("watching", &mut child);
     std::fs::write(&file, echo.replace("(data (i32.const 16) \"echo\")", "(data (i32.const 16) \"ech2\")"))
         .unwrap();
-    wait_for("build 1 swapped in");
-    wait_for("probe    info() = ech2");
+    wait_for("build 1 swapped in", &mut child);
+    wait_for("probe    info() = ech2", &mut child);
     std::fs::write(&file, "(component broken").unwrap();
-    let kept = wait_for("kept build 1");
+    let kept = wait_for("kept build 1", &mut child);
     assert!(kept.contains("the new one failed"), "{kept}");
     child.kill().unwrap();
     let _ = child.wait();

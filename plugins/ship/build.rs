@@ -21,12 +21,18 @@ fn main() {
     }
     println!("cargo::rerun-if-changed={}", llm.join("src").display());
     println!("cargo::rerun-if-changed={}", llm.join("Cargo.toml").display());
+    // `runtime/llm` inherits its version and dependencies from here.
+    println!("cargo::rerun-if-changed={}", plugins.join("../Cargo.toml").display());
 
     let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
     let sysroot = Command::new(&rustc).args(["--print", "sysroot"]).output().ok();
-    let has_target = sysroot
-        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()).join("lib/rustlib").join(TARGET))
-        .is_some_and(|p| p.is_dir());
+    let Some(sysroot) = sysroot.filter(|o| o.status.success()) else {
+        fail("cannot ask rustc for its sysroot (`rustc --print sysroot` failed)");
+    };
+    let has_target = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim())
+        .join("lib/rustlib")
+        .join(TARGET)
+        .is_dir();
     if !has_target {
         fail(&format!(
             "the Rust target {TARGET} is not installed; the shipped plugins are built for it.\n\
@@ -40,7 +46,13 @@ fn main() {
     command
         .current_dir(&plugins)
         .args(["build", "--release", "--locked", "--target", TARGET, "--target-dir"])
-        .arg(&target_dir);
+        .arg(&target_dir)
+        // Cargo reads a build script's stdout for instructions: the nested
+        // build's output goes to stderr.
+        .stdout(std::process::Stdio::from(std::io::stderr()));
+    if std::env::var_os("CARGO_NET_OFFLINE").is_some_and(|v| v == "true") {
+        command.arg("--offline");
+    }
     // What the outer build set for itself must not leak into this one:
     // its flags, its target, and clippy's wrapper.
     for var in [

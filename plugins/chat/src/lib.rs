@@ -101,6 +101,17 @@ impl Endpoint {
     }
 
     pub fn complete(&self, request: &Request) -> Result<Completion, LlmError> {
+        // A key goes in clear text only to this machine.
+        let base = self.base_url.to_ascii_lowercase();
+        let loopback = ["http://localhost", "http://127.0.0.1", "http://[::1]"].iter().any(|p| {
+            base.strip_prefix(p).is_some_and(|rest| rest.is_empty() || rest.starts_with([':', '/']))
+        });
+        if self.api_key.is_some() && base.starts_with("http://") && !loopback {
+            return Err(LlmError::BadRequest(format!(
+                "refusing to send the API key in clear text to {}: use https",
+                self.base_url
+            )));
+        }
         let body = chat::body(request, &self.model).to_string();
         let url = format!("{}{}", self.base_url.trim_end_matches('/'), chat::PATH);
         let budget =

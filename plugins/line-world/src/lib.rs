@@ -72,7 +72,7 @@ impl Guest for LineWorld {
     fn load_scenario(scenario: String) -> Result<(), String> {
         let scenario: Scenario =
             serde_json::from_str(&scenario).map_err(|e| format!("not a scenario: {e}"))?;
-        if let Some(r) = scenario.robots.iter().find(|r| !(r.speed > 0.0)) {
+        if let Some(r) = scenario.robots.iter().find(|r| r.speed.is_nan() || r.speed <= 0.0) {
             return Err(format!("robot `{}` has speed {}; it must be positive", r.name, r.speed));
         }
         let robots = scenario

@@ -62,9 +62,10 @@ impl Grant {
         for (name, value) in &self.env {
             builder.env(name, value);
         }
-        // No preopened folders and no socket addresses: the builder grants
-        // neither unless asked. Blocking the calling thread is what a sync
-        // host does anyway.
+        // No preopened folders, no arguments, no stdio. Sockets and name
+        // lookups are off by default; said here too, in case defaults move.
+        builder.allow_tcp(false).allow_udp(false).allow_ip_name_lookup(false);
+        // Blocking the calling thread is what a sync host does anyway.
         builder.allow_blocking_current_thread(true);
         builder.build()
     }
@@ -76,13 +77,24 @@ pub struct Egress {
     /// The longest wait for a connection, and for the answer's first byte
     /// and each later one.
     pub(crate) timeout: Duration,
-    /// Requests refused, as `METHOD scheme://host:port`, for the log.
+    /// The first requests refused, as `METHOD scheme://host:port`, for the
+    /// log, and how many there were in all: a guest cannot make the host
+    /// hold more than a few lines.
     pub(crate) denied: Vec<String>,
+    pub(crate) denied_count: usize,
 }
+
+/// The refused requests the log keeps word for word.
+const DENIED_KEPT: usize = 16;
+
+/// The longest wait the host allows on one HTTP step, whatever the
+/// deadline: a timer far in the future overflows in tokio.
+const LONGEST_WAIT: Duration = Duration::from_secs(3600);
 
 impl Egress {
     fn cap(&self, options: Option<RequestOptions>) -> RequestOptions {
-        let capped = |asked: Option<Duration>| Some(asked.map_or(self.timeout, |d| d.min(self.timeout)));
+        let timeout = self.timeout.min(LONGEST_WAIT);
+        let capped = |asked: Option<Duration>| Some(asked.map_or(timeout, |d| d.min(timeout)));
         let options = options.unwrap_or_default();
         RequestOptions {
             connect_timeout: capped(options.connect_timeout),
@@ -107,9 +119,17 @@ impl WasiHttpHooks for Egress {
         let default_port = if tls { 443 } else { 80 };
         let host = uri.host().unwrap_or("").to_string();
         let port = uri.port_u16().unwrap_or(default_port);
-        if !self.permissions.allows_http(&host, port, default_port) {
-            let scheme = if tls { "https" } else { "http" };
-            self.denied.push(format!("{} {scheme}://{host}:{port}", request.method()));
+        // The connector dials the whole authority: one with user info is
+        // refused rather than checked by its host part alone.
+        let userinfo = uri.authority().is_some_and(|a| a.as_str().contains('@'));
+        if userinfo || !self.permissions.allows_http(&host, port, default_port) {
+            self.denied_count += 1;
+            if self.denied.len() < DENIED_KEPT {
+                let scheme = if tls { "https" } else { "http" };
+                let mut line = format!("{} {scheme}://{host}:{port}", request.method());
+                line.truncate(300);
+                self.denied.push(line);
+            }
             return Box::new(async { Err(HttpError::HttpRequestDenied) });
         }
         let options = self.cap(options);

@@ -99,7 +99,13 @@ impl PluginProvider {
         request: &Request,
     ) -> Result<Result<Completion, LlmError>, PluginError> {
         let name = self.sandbox.name().to_string();
-        let request = to_wit(request);
+        let mut request = to_wit(request);
+        // The plugin's own budget (retries and waits included) ends before
+        // the host's deadline, so a slow service is its `timeout`, not a
+        // killed instance.
+        let budget = (self.sandbox.limits().deadline.as_millis() * 9 / 10).min(u128::from(u32::MAX)) as u32;
+        request.options.timeout_ms =
+            if request.options.timeout_ms == 0 { budget } else { request.options.timeout_ms.min(budget) };
         let answer = self.sandbox.with_instance(|store, instance| {
             let bindings = Self::bindings(store, instance)?;
             bindings.dexter_llm_provider().call_complete(store, &request)

@@ -80,7 +80,9 @@ const LOG_LINE_BYTES: usize = 4096;
 impl StoreData {
     fn lines(&self) -> Vec<(String, String)> {
         let denied = self.egress.denied.iter().map(|r| ("denied".to_string(), format!("HTTP request {r}")));
-        self.log.iter().cloned().chain(denied).collect()
+        let more = self.egress.denied_count.saturating_sub(self.egress.denied.len());
+        let more = (more > 0).then(|| ("denied".to_string(), format!("{more} more HTTP requests")));
+        self.log.iter().cloned().chain(denied).chain(more).collect()
     }
 
     pub(crate) fn push_log(&mut self, level: &str, mut message: String) {
@@ -164,6 +166,10 @@ impl Sandbox {
         &self.name
     }
 
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
     /// The plugin's log lines (level, message), oldest first, kept across
     /// a trap (the lines that led to it matter most). Refused HTTP
     /// requests are logged by the host, as `denied`.
@@ -186,12 +192,19 @@ impl Sandbox {
             config: self.grant.config.clone(),
             log: VecDeque::new(),
             wasi: self.grant.wasi(),
-            table: ResourceTable::new(),
+            table: {
+                // Each resource (HTTP fields, streams) holds host memory
+                // outside the cap: keep their number small.
+                let mut table = ResourceTable::new();
+                table.set_max_capacity(10_000);
+                table
+            },
             http: WasiHttpCtx::new(),
             egress: Egress {
                 permissions: self.grant.permissions.clone(),
                 timeout: self.limits.deadline,
                 denied: Vec::new(),
+                denied_count: 0,
             },
         };
         let mut store = Store::new(&self.engine, data);

@@ -1,5 +1,5 @@
-//! Watching a plugin file for new builds: a thread polls the file's size
-//! and modification time and, once a change has settled (the same for two
+//! Watching a plugin file for new builds: a thread polls the file (size,
+//! modification time, contents) and, once a change has settled (the same for two
 //! polls in a row, so a half-written file is not loaded), calls back with
 //! the path. What to do with a new build (load, probe, swap into a
 //! [`crate::Slot`]) is the caller's; the watcher only notices.
@@ -16,9 +16,14 @@ pub struct Watcher {
     thread: Option<JoinHandle<()>>,
 }
 
-fn stamp(path: &Path) -> Option<(u64, SystemTime)> {
+/// What tells one build from the next: size and modification time, and
+/// a hash of the contents, since a rewrite of the same size can land
+/// within the file system's time resolution.
+fn stamp(path: &Path) -> Option<(u64, SystemTime, [u8; 32])> {
+    use sha2::{Digest, Sha256};
     let meta = std::fs::metadata(path).ok()?;
-    Some((meta.len(), meta.modified().ok()?))
+    let bytes = std::fs::read(path).ok()?;
+    Some((meta.len(), meta.modified().ok()?, Sha256::digest(&bytes).into()))
 }
 
 impl Watcher {

@@ -1,7 +1,8 @@
 //! Cassettes: a session's requests and answers, kept in a file so a run can
 //! be replayed bit for bit without the model. Each entry is keyed by the
 //! SHA-256 of its request's canonical JSON (field order as declared, no
-//! whitespace), so a cassette can be written by hand with the key left out:
+//! whitespace, the timeout left out), so a cassette can be written by hand
+//! with the key left out:
 //! it is computed on load, and checked when given.
 //!
 //! [`Replay`] answers from a cassette and fails loudly on a request it
@@ -65,10 +66,14 @@ impl Default for Cassette {
     }
 }
 
-/// The request's key: lowercase hex SHA-256 of its canonical JSON.
+/// The request's key: lowercase hex SHA-256 of its canonical JSON, less
+/// its timeout, which does not change the answer (and which the plugin
+/// host may tighten on the way).
 pub fn key(request: &Request) -> String {
+    let mut keyed = request.clone();
+    keyed.options.timeout_ms = 0;
     // Serialising a struct of strings, numbers and options cannot fail.
-    let bytes = serde_json::to_vec(request).unwrap_or_default();
+    let bytes = serde_json::to_vec(&keyed).unwrap_or_default();
     let digest = Sha256::digest(&bytes);
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -298,6 +303,9 @@ mod tests {
         other = base.clone();
         other.messages[0].role = Role::System;
         assert_ne!(key(&base), key(&other));
+        other = base.clone();
+        other.options.timeout_ms = 500;
+        assert_eq!(key(&base), key(&other), "a timeout does not change the answer");
         assert_eq!(key(&base), key(&request("x")));
     }
 }
