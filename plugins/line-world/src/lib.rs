@@ -3,7 +3,8 @@
 //! goal at their speed; a `start-subtask` runs for a fixed time. The whole
 //! state is JSON in a snapshot tagged with the config value `version`
 //! (default `line-world/1`), and a build refuses a snapshot of another
-//! version, so a test can build two "versions" from one component.
+//! version, so a test can build two "versions" from one component. A
+//! subtask named `crash` makes it trap.
 
 use std::cell::RefCell;
 
@@ -98,6 +99,8 @@ impl Guest for LineWorld {
                     .ok_or_else(|| format!("no robot `{}`", command.robot))?;
                 match command.kind {
                     CommandKind::MoveTo(pose) => robot.goal = Some((pose.x, pose.y)),
+                    // A way for tests to make the guest trap.
+                    CommandKind::StartSubtask(name) if name == "crash" => panic!("asked to crash"),
                     CommandKind::StartSubtask(name) => robot.subtask = Some((name, seconds)),
                     CommandKind::Stop => {
                         robot.goal = None;

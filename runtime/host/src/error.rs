@@ -30,6 +30,8 @@ pub enum ErrorKind {
     Malformed(String),
     /// The guest refused an input, saying why.
     Refused(String),
+    /// A trap took the plugin's state (a simulator's world) with it.
+    StateLost,
     /// The manifest is unreadable or wrong.
     Manifest(String),
     /// The engine could not be set up.
@@ -81,6 +83,10 @@ impl fmt::Display for PluginError {
             ErrorKind::Trap(reason) => write!(f, "plugin `{plugin}` crashed: {reason}"),
             ErrorKind::Malformed(reason) => write!(f, "plugin `{plugin}` returned malformed data: {reason}"),
             ErrorKind::Refused(reason) => write!(f, "plugin `{plugin}` refused {reason}"),
+            ErrorKind::StateLost => write!(
+                f,
+                "plugin `{plugin}` lost its state in an earlier crash; load a scenario or restore a snapshot"
+            ),
             ErrorKind::Manifest(reason) => write!(f, "plugin `{plugin}`: {reason}"),
             ErrorKind::Engine(reason) => write!(f, "the plugin host could not start: {reason}"),
         }

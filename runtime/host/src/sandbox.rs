@@ -181,7 +181,8 @@ impl Sandbox {
         lines
     }
 
-    fn ensure(&mut self) -> Result<(), PluginError> {
+    /// Instantiates the plugin if no instance is live.
+    pub(crate) fn ensure(&mut self) -> Result<(), PluginError> {
         if self.live.is_some() {
             return Ok(());
         }

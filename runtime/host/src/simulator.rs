@@ -26,9 +26,15 @@ pub use bindings::dexter::simulator::types::{
     SubtaskStatus,
 };
 
-/// A `world-simulator` plugin in its sandbox.
+/// A `world-simulator` plugin in its sandbox. A trap drops the instance
+/// and with it the world; the next call would answer from a fresh, empty
+/// one, so once a world is loaded that call fails with
+/// [`ErrorKind::StateLost`] instead, until a scenario is loaded or a
+/// snapshot restored.
 pub struct SimulatorPlugin {
     sandbox: Sandbox,
+    /// The instantiation holding the world, once one is loaded.
+    world_in: Option<usize>,
 }
 
 type Store = wasmtime::Store<StoreData>;
@@ -37,7 +43,7 @@ impl SimulatorPlugin {
     /// Checks that the sandbox's plugin implements `world-simulator`.
     pub fn new(plugin: &crate::Plugin, sandbox: Sandbox) -> Result<SimulatorPlugin, PluginError> {
         plugin.expect(World::WorldSimulator)?;
-        Ok(SimulatorPlugin { sandbox })
+        Ok(SimulatorPlugin { sandbox, world_in: None })
     }
 
     pub fn name(&self) -> &str {
@@ -56,6 +62,10 @@ impl SimulatorPlugin {
             &mut Store,
         ) -> wasmtime::Result<R>,
     ) -> Result<R, PluginError> {
+        self.sandbox.ensure()?;
+        if self.world_in.is_some_and(|n| n != self.sandbox.instantiations) {
+            return Err(PluginError::new(self.name(), ErrorKind::StateLost));
+        }
         self.sandbox.with_instance(|store, instance| {
             let bindings = bindings::WorldSimulator::new(&mut *store, instance)?;
             call(bindings.dexter_simulator_simulator(), store)
@@ -66,9 +76,13 @@ impl SimulatorPlugin {
         PluginError::new(self.name(), ErrorKind::Refused(format!("{what}: {reason}")))
     }
 
+    /// Loads a scenario into a fresh world (after a lost one, too).
     pub fn load_scenario(&mut self, scenario: &str) -> Result<(), PluginError> {
+        self.world_in = None;
         self.with(|sim, store| sim.call_load_scenario(store, scenario))?
-            .map_err(|e| self.refused("the scenario", e))
+            .map_err(|e| self.refused("the scenario", e))?;
+        self.world_in = Some(self.sandbox.instantiations);
+        Ok(())
     }
 
     pub fn apply(&mut self, commands: &[RobotCommand]) -> Result<(), PluginError> {
@@ -83,9 +97,15 @@ impl SimulatorPlugin {
         self.with(|sim, store| sim.call_snapshot(store))
     }
 
+    /// Replaces the world with a snapshot's (after a lost one, too).
     pub fn restore(&mut self, state: &SavedState) -> Result<(), PluginError> {
-        self.with(|sim, store| sim.call_restore(store, state))?
-            .map_err(|e| self.refused(&format!("the snapshot of version `{}`", state.version), e))
+        let kept = self.world_in.take();
+        let restored = self
+            .with(|sim, store| sim.call_restore(store, state))?
+            .map_err(|e| self.refused(&format!("the snapshot of version `{}`", state.version), e));
+        // A refused snapshot leaves the world as it was.
+        self.world_in = if restored.is_ok() { Some(self.sandbox.instantiations) } else { kept };
+        restored
     }
 
     /// Moves `old`'s state into `new`: the carry step of a hot swap.

@@ -106,3 +106,20 @@ fn a_swap_mid_run_keeps_the_state_and_loses_no_step_and_a_bad_restore_keeps_the_
     let last = slot.call(|sim| sim.step(0.0)).unwrap();
     assert_eq!(last.time_s, 0.25 * observed.len() as f64);
 }
+
+#[test]
+fn a_world_lost_in_a_crash_is_an_error_until_it_is_restored() {
+    let host = Host::new(None).unwrap();
+    let mut sim = simulator(&host, "line-world/1");
+    sim.load_scenario(SCENARIO).unwrap();
+    sim.apply(&[move_to("uav1", 100.0, 0.0)]).unwrap();
+    sim.step(1.0).unwrap();
+    let saved = sim.snapshot().unwrap();
+    let crash = RobotCommand { robot: "uav1".into(), kind: CommandKind::StartSubtask("crash".into()) };
+    assert!(matches!(sim.apply(&[crash]).unwrap_err().kind, ErrorKind::Trap(_)));
+    // The fresh instance has an empty world: a step must not pretend.
+    assert_eq!(sim.step(1.0).unwrap_err().kind, ErrorKind::StateLost);
+    sim.restore(&saved).unwrap();
+    let seen = sim.step(1.0).unwrap();
+    assert_eq!((seen.time_s, seen.poses[0].pose.x), (2.0, 4.0));
+}
