@@ -235,3 +235,26 @@ fn bad_input_is_a_clear_message_and_no_panic() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_shipped_replay_plugin_in_its_sandbox_answers_as_the_native_replay_does() {
+    // The same session, once through the native replay and once through
+    // the `replay` WebAssembly plugin (the cassette handed over as the
+    // operator's configuration value), must give the same layered DAG.
+    let cassette = "runtime/tests/cassettes/industrial_four_stages.json";
+    let dir = scratch("wasm-replay");
+    let operator = dir.join("plugins.json");
+    let text_of_cassette = std::fs::read_to_string(cassette).unwrap();
+    let settings = serde_json::json!({"plugins": {"replay": {"config": {"cassette": text_of_cassette}}}});
+    std::fs::write(&operator, settings.to_string()).unwrap();
+    let args = |llm: &'static str| {
+        ["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--llm", llm, "--emit", "layered-dag"]
+    };
+    let native = dexterc(&args("replay:runtime/tests/cassettes/industrial_four_stages.json"));
+    let env: [(&str, &Path); 2] = [("DEXTER_PLUGINS_CONFIG", &operator), ("DEXTER_CACHE_DIR", &dir)];
+    let plugin = common::dexterc_in(Path::new(env!("CARGO_MANIFEST_DIR")), &args("replay"), &env);
+    assert!(plugin.status.success(), "{}", text(&plugin.stderr));
+    assert!(text(&plugin.stdout).contains("[model, answer 1]"), "{}", text(&plugin.stdout));
+    assert_eq!(text(&plugin.stdout), text(&native.stdout));
+    let _ = std::fs::remove_dir_all(&dir);
+}
