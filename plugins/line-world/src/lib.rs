@@ -4,7 +4,7 @@
 //! state is JSON in a snapshot tagged with the config value `version`
 //! (default `line-world/1`), and a build refuses a snapshot of another
 //! version, so a test can build two "versions" from one component. A
-//! subtask named `crash` makes it trap.
+//! subtask named `crash` makes it trap, one named `sleep` sleeps an hour.
 
 use std::cell::RefCell;
 
@@ -101,6 +101,10 @@ impl Guest for LineWorld {
                     CommandKind::MoveTo(pose) => robot.goal = Some((pose.x, pose.y)),
                     // A way for tests to make the guest trap.
                     CommandKind::StartSubtask(name) if name == "crash" => panic!("asked to crash"),
+                    // And wait in the host, where no epoch reaches.
+                    CommandKind::StartSubtask(name) if name == "sleep" => {
+                        std::thread::sleep(std::time::Duration::from_secs(3600))
+                    }
                     CommandKind::StartSubtask(name) => robot.subtask = Some((name, seconds)),
                     CommandKind::Stop => {
                         robot.goal = None;

@@ -5,7 +5,8 @@
 //! the granted environment variables. Outgoing HTTP goes through
 //! `wasi:http` alone, and [`Egress`], the send hook, refuses any request
 //! whose host and port the permissions do not allow (`HttpRequestDenied`)
-//! and caps the guest's connect and first-byte timeouts by the host's:
+//! and caps every wait (connect, first byte, each later byte) at the
+//! running call's deadline:
 //! an epoch deadline cannot interrupt a call that waits in the host.
 
 use std::collections::BTreeMap;
@@ -74,9 +75,9 @@ impl Grant {
 /// The send hook of `wasi:http`: the allowlist and the host's timeouts.
 pub struct Egress {
     pub(crate) permissions: Permissions,
-    /// The longest wait for a connection, and for the answer's first byte
-    /// and each later one.
-    pub(crate) timeout: Duration,
+    /// When the running call must end: no wait for a connection, or for
+    /// the answer's first byte or any later one, goes past it.
+    pub(crate) deadline: std::time::Instant,
     /// The first requests refused, as `METHOD scheme://host:port`, for the
     /// log, and how many there were in all: a guest cannot make the host
     /// hold more than a few lines.
@@ -93,7 +94,8 @@ const LONGEST_WAIT: Duration = Duration::from_secs(3600);
 
 impl Egress {
     fn cap(&self, options: Option<RequestOptions>) -> RequestOptions {
-        let timeout = self.timeout.min(LONGEST_WAIT);
+        let left = self.deadline.saturating_duration_since(std::time::Instant::now());
+        let timeout = left.min(LONGEST_WAIT);
         let capped = |asked: Option<Duration>| Some(asked.map_or(timeout, |d| d.min(timeout)));
         let options = options.unwrap_or_default();
         RequestOptions {

@@ -46,6 +46,11 @@ pub struct StoreData {
     pub(crate) log: VecDeque<(String, String)>,
     wasi: WasiCtx,
     table: ResourceTable,
+    /// When the running call must end: waits in the host end there too.
+    call_deadline: std::time::Instant,
+    /// A wait of this call was cut at its deadline: the call has failed,
+    /// however it goes on.
+    wait_cut: bool,
     http: WasiHttpCtx,
     egress: Egress,
 }
@@ -70,7 +75,52 @@ pub(crate) fn linker(engine: &wasmtime::Engine) -> wasmtime::Result<Linker<Store
     crate::llm::add_host_imports(&mut linker)?;
     wasmtime_wasi::p2::add_to_linker_sync(&mut linker)?;
     wasmtime_wasi_http::p2::add_only_http_to_linker_sync(&mut linker)?;
+    bound_sleeps(&mut linker)?;
     Ok(linker)
+}
+
+/// A guest waiting on a clock waits in the host, where the epoch deadline
+/// cannot reach it: the clock's subscriptions are replaced by ones that end
+/// at the call's deadline at the latest. The guest then resumes past its
+/// deadline and is stopped at once.
+fn bound_sleeps(linker: &mut Linker<StoreData>) -> wasmtime::Result<()> {
+    use wasmtime::component::Resource;
+    use wasmtime_wasi::p2::DynPollable;
+
+    struct Sleep(tokio::time::Instant);
+
+    #[async_trait::async_trait]
+    impl wasmtime_wasi::p2::Pollable for Sleep {
+        async fn ready(&mut self) {
+            tokio::time::sleep_until(self.0).await;
+        }
+    }
+
+    fn sleep(data: &mut StoreData, nanos: u64) -> wasmtime::Result<Resource<DynPollable>> {
+        let now = std::time::Instant::now();
+        let wanted = now.checked_add(Duration::from_nanos(nanos)).unwrap_or(data.call_deadline);
+        if wanted > data.call_deadline {
+            data.wait_cut = true;
+        }
+        let until = wanted.min(data.call_deadline).max(now);
+        let sleep = data.table.push(Sleep(tokio::time::Instant::from_std(until)))?;
+        wasmtime_wasi::p2::subscribe(&mut data.table, sleep)
+    }
+
+    linker.allow_shadowing(true);
+    let mut clock = linker.instance("wasi:clocks/monotonic-clock@0.2.12")?;
+    clock.func_wrap("subscribe-duration", |mut store, (nanos,): (u64,)| {
+        Ok((sleep(store.data_mut(), nanos)?,))
+    })?;
+    clock.func_wrap("subscribe-instant", |mut store, (when,): (u64,)| {
+        // The guest's clock is the host's monotonic clock, in nanoseconds.
+        let data = store.data_mut();
+        use wasmtime_wasi::clocks::WasiClocksView;
+        let now = wasmtime_wasi::p2::bindings::clocks::monotonic_clock::Host::now(&mut data.clocks())?;
+        Ok((sleep(data, when.saturating_sub(now))?,))
+    })?;
+    linker.allow_shadowing(false);
+    Ok(())
 }
 
 /// The longest log line kept; longer ones are cut, so a plugin cannot make
@@ -193,6 +243,8 @@ impl Sandbox {
             config: self.grant.config.clone(),
             log: VecDeque::new(),
             wasi: self.grant.wasi(),
+            call_deadline: std::time::Instant::now() + self.limits.deadline.min(Duration::from_secs(1 << 32)),
+            wait_cut: false,
             table: {
                 // Each resource (HTTP fields, streams) holds host memory
                 // outside the cap: keep their number small.
@@ -203,7 +255,7 @@ impl Sandbox {
             http: WasiHttpCtx::new(),
             egress: Egress {
                 permissions: self.grant.permissions.clone(),
-                timeout: self.limits.deadline,
+                deadline: std::time::Instant::now(),
                 denied: Vec::new(),
                 denied_count: 0,
             },
@@ -224,6 +276,11 @@ impl Sandbox {
         // overflow (u64::MAX / 4 ms is longer than any mission).
         let ticks = self.limits.deadline.as_nanos() / TICK.as_nanos() + 1;
         store.set_epoch_deadline(ticks.min(u128::from(u64::MAX / 4)) as u64);
+        let now = std::time::Instant::now();
+        store.data_mut().call_deadline =
+            now.checked_add(self.limits.deadline).unwrap_or_else(|| now + Duration::from_secs(1 << 32));
+        store.data_mut().wait_cut = false;
+        store.data_mut().egress.deadline = store.data().call_deadline;
         let _ = store.set_fuel(self.limits.fuel.unwrap_or(u64::MAX));
     }
 
@@ -262,7 +319,14 @@ impl Sandbox {
         self.ensure()?;
         let (mut store, instance) = self.live.take().expect("ensured above");
         self.arm(&mut store);
-        match call(&mut store, &instance) {
+        let result = call(&mut store, &instance);
+        // A guest whose wait was cut short ran past its deadline even if it
+        // returned: its answer is not trusted, its instance not kept.
+        let result = match result {
+            Ok(_) if store.data().wait_cut => Err(wasmtime::Error::new(wasmtime::Trap::Interrupt)),
+            other => other,
+        };
+        match result {
             Ok(value) => {
                 self.live = Some((store, instance));
                 Ok(value)

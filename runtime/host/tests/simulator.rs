@@ -14,10 +14,14 @@ const SCENARIO: &str = r#"{"robots": [{"name": "uav1", "x": 0, "y": 0, "speed": 
                            "subtask_seconds": 1.0}"#;
 
 fn simulator(host: &Host, version: &str) -> SimulatorPlugin {
+    simulator_with(host, version, Limits::default())
+}
+
+fn simulator_with(host: &Host, version: &str, limits: Limits) -> SimulatorPlugin {
     let plugin =
         Plugin::with_manifest(host, LINE_WORLD.name, LINE_WORLD.wasm, Some(LINE_WORLD.manifest)).unwrap();
     let config = BTreeMap::from([("version".to_string(), version.to_string())]);
-    let sandbox = Sandbox::new(host, &plugin, Limits::default(), Grant::config(config)).unwrap();
+    let sandbox = Sandbox::new(host, &plugin, limits, Grant::config(config)).unwrap();
     SimulatorPlugin::new(&plugin, sandbox).unwrap()
 }
 
@@ -122,4 +126,17 @@ fn a_world_lost_in_a_crash_is_an_error_until_it_is_restored() {
     sim.restore(&saved).unwrap();
     let seen = sim.step(1.0).unwrap();
     assert_eq!((seen.time_s, seen.poses[0].pose.x), (2.0, 4.0));
+}
+
+#[test]
+fn a_guest_sleeping_in_the_host_is_stopped_at_its_deadline() {
+    let host = Host::new(None).unwrap();
+    let limits = Limits { deadline: std::time::Duration::from_millis(300), ..Limits::default() };
+    let mut sim = simulator_with(&host, "line-world/1", limits);
+    sim.load_scenario(SCENARIO).unwrap();
+    let sleep = RobotCommand { robot: "uav1".into(), kind: CommandKind::StartSubtask("sleep".into()) };
+    let started = std::time::Instant::now();
+    let error = sim.apply(&[sleep]).unwrap_err();
+    assert_eq!(error.kind, ErrorKind::Deadline { milliseconds: 300 });
+    assert!(started.elapsed() < std::time::Duration::from_secs(5), "took {:?}", started.elapsed());
 }
