@@ -191,12 +191,19 @@ fn generated(
     }
 }
 
+/// `PROPTEST_CASES` when set (an explicit `cases` would override it), else `default`.
+fn proptest_cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
 fn subtask() -> impl Strategy<Value = GeneratedSubtask> {
     (any::<u8>(), any::<u8>(), any::<u8>(), any::<bool>(), any::<bool>())
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+    // Fresh random cases every run (plus the saved failures, first); set
+    // PROPTEST_CASES to run more than the default 40.
+    #![proptest_config(ProptestConfig { cases: proptest_cases(40), ..ProptestConfig::default() })]
 
     #[test]
     fn the_solver_matches_the_exhaustive_oracle(
@@ -568,4 +575,33 @@ fn fixed_subtasks_that_break_a_rule_are_errors() {
     ];
     let e = problem.clone().with_fixed(fixed, 2.0);
     assert!(matches!(e, Err(InstanceError::Fixed(ref m)) if m.contains("exclude")), "{e:?}");
+}
+
+/// The case proptest found (also in `schedule.proptest-regressions`), as a
+/// plain test. Robot 1 finishes task 0's first subtask at 14.4 while robot 0
+/// only reaches the second at 17.9; robot 1 can travel to task 1 in the wait.
+/// The workload bound once counted that travel after 17.9, pruned the
+/// optimum (18.89) and proved the 19 of another strategy "optimal".
+#[test]
+fn travel_while_waiting_for_the_latest_start_is_not_counted_after_it() {
+    let instance = generated(
+        &[(105, 32, 0), (160, 53, 87)],
+        &[
+            vec![
+                vec![(0, 56, 0, false, false), (0, 27, 0, false, false)],
+                vec![(0, 120, 53, false, false), (0, 54, 121, false, false)],
+            ],
+            vec![vec![(6, 64, 184, true, false)]],
+        ],
+        &[(108, 191, 58), (216, 85, 153)],
+    );
+    let optimum = 1.0 + 8.0 * 5f64.sqrt();
+    let found = exhaustive::optimum(&instance).expect("feasible");
+    assert!((found - optimum).abs() < 1e-9, "oracle {found}");
+    let problem = Problem::new(instance.clone()).unwrap();
+    let (outcome, file) = solved(&problem, 5.0);
+    assert!((outcome.plan.makespan - optimum).abs() < 1e-6, "solver {} vs {optimum}", outcome.plan.makespan);
+    assert_eq!(outcome.status, Status::Optimal);
+    assert!(outcome.bound <= optimum + 1e-6, "bound {}", outcome.bound);
+    assert_valid(&problem, &file);
 }

@@ -7,7 +7,9 @@
 //!   path after the other's earliest finish, in the better order;
 //! - workload: per skill, the remaining work (duration plus the shortest
 //!   travel into the subtask) spread as evenly as possible over the robots
-//!   with that skill, from when each is free.
+//!   with that skill, from when each is free (or, if that is before the
+//!   latest start, from the latest start less the longest travel into its
+//!   next subtask, which it may make while waiting).
 //!
 //! The paper's bound (sum of minimum remaining durations) is the workload
 //! bound without travel and with all robots in one pool; both of these are
@@ -246,7 +248,31 @@ impl Bounds {
                 }
             }
         }
-        let free: Vec<f64> = partial.robot_free.iter().map(|&f| f.max(partial.last_start)).collect();
+        // The remaining subtasks start at `last_start` or later, but a robot
+        // free before then may already be on its way to its next one: the
+        // travel into its first remaining subtask (at most the longest from
+        // where it is to any it could still do) can fall before `last_start`.
+        // So its work, travel included, counts from no later than
+        // `last_start` less that longest travel (and never before it is free).
+        let mut reach = vec![0.0f64; problem.robots.len()];
+        for (t, task) in problem.tasks.iter().enumerate() {
+            let strategies = match partial.strategy[t] {
+                Some(s) => s..s + 1,
+                None => task.strategies.clone(),
+            };
+            let left = strategies.flat_map(|s| problem.strategies[s].subtasks.clone());
+            for j in left.filter(|&j| !partial.is_placed(j)) {
+                for &r in &problem.subtasks[j].capable {
+                    reach[r] = reach[r].max(problem.travel_time(r, partial.robot_last[r], j));
+                }
+            }
+        }
+        let free: Vec<f64> = partial
+            .robot_free
+            .iter()
+            .zip(&reach)
+            .map(|(&f, &travel)| f.max(partial.last_start - travel))
+            .collect();
         let mut bound = partial.makespan;
         let all: Vec<usize> = (0..problem.robots.len()).collect();
         bound = bound.max(level(&all, &free, total));
