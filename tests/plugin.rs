@@ -54,8 +54,9 @@ fn check_refuses_what_is_not_a_plugin() {
     let listed = dexterc(&["plugin", "list", dir.to_str().unwrap()], &dir);
     assert_eq!(listed.status.code(), Some(0));
     let listing = String::from_utf8_lossy(&listed.stdout);
-    assert_eq!(listing.lines().count(), 4, "{listing}");
+    assert_eq!(listing.lines().count(), 5, "{listing}");
     assert!(listing.contains("openai-compatible        llm-provider 0.1.0"), "{listing}");
+    assert!(listing.contains("grid-world               world-simulator 0.1.0"), "{listing}");
     assert!(listing.contains("error: is a core WebAssembly module"), "{listing}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,8 +7,12 @@ use std::process::Command;
 
 /// (folder, artifact name): the shipped plugins, and `line-world`, which
 /// only tests use (`testing` feature).
-const PLUGINS: [(&str, &str); 3] =
-    [("openai-compatible", "openai_compatible"), ("replay", "replay"), ("line-world", "line_world")];
+const PLUGINS: [(&str, &str); 4] = [
+    ("openai-compatible", "openai_compatible"),
+    ("replay", "replay"),
+    ("grid-world", "grid_world"),
+    ("line-world", "line_world"),
+];
 const TARGET: &str = "wasm32-wasip2";
 
 fn main() {
@@ -16,7 +20,9 @@ fn main() {
     let plugins = here.parent().expect("plugins/ship has a parent").to_path_buf();
     let llm = plugins.join("../runtime/llm");
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    for watched in ["Cargo.toml", "Cargo.lock", "chat", "openai-compatible", "replay", "line-world", "wit"] {
+    for watched in
+        ["Cargo.toml", "Cargo.lock", "chat", "openai-compatible", "replay", "grid-world", "line-world", "wit"]
+    {
         println!("cargo::rerun-if-changed={}", plugins.join(watched).display());
     }
     println!("cargo::rerun-if-changed={}", llm.join("src").display());

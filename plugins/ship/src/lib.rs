@@ -25,7 +25,11 @@ pub const OPENAI_COMPATIBLE: Shipped = shipped!("openai-compatible");
 /// Answers from a cassette, bit for bit.
 pub const REPLAY: Shipped = shipped!("replay");
 
-pub const ALL: [Shipped; 2] = [OPENAI_COMPATIBLE, REPLAY];
+/// The world simulator: an occupancy grid, A* paths, hidden features and
+/// a timeline of events.
+pub const GRID_WORLD: Shipped = shipped!("grid-world");
+
+pub const ALL: [Shipped; 3] = [OPENAI_COMPATIBLE, REPLAY, GRID_WORLD];
 
 /// Plugins for tests, not shipped.
 #[cfg(feature = "testing")]
