@@ -60,16 +60,23 @@ pub enum LlmChoice {
 
 impl LlmChoice {
     pub fn parse(text: &str) -> Result<LlmChoice, String> {
+        /// The shipped plugins that are LLM providers.
+        fn llm_plugins() -> impl Iterator<Item = &'static str> {
+            dexter_plugins::ALL
+                .into_iter()
+                .filter(|p| p.manifest.contains("\"llm-provider\""))
+                .map(|p| p.name)
+        }
         if text == "rules" {
             Ok(LlmChoice::Rules)
         } else if let Some(path) = text.strip_prefix("replay:") {
             Ok(LlmChoice::Replay(path.into()))
-        } else if text.ends_with(".wasm") || dexter_plugins::find(text).is_some() {
+        } else if text.ends_with(".wasm") || llm_plugins().any(|name| name == text) {
             Ok(LlmChoice::Plugin(text.into()))
         } else {
             Err(format!(
                 "--llm `{text}`: expected `rules`, `replay:CASSETTE.json`, a plugin `FILE.wasm` or a shipped plugin ({})",
-                dexter_plugins::ALL.map(|p| p.name).join(", ")
+                llm_plugins().collect::<Vec<_>>().join(", ")
             ))
         }
     }
