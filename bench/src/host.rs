@@ -38,6 +38,58 @@ fn per_call(calls: usize, mut call: impl FnMut()) -> Duration {
     started.elapsed() / calls as u32
 }
 
+/// The median time of 20 runs of `run`.
+fn median_of(mut run: impl FnMut()) -> Duration {
+    median(
+        (0..20)
+            .map(|_| {
+                let t = Instant::now();
+                run();
+                t.elapsed()
+            })
+            .collect(),
+    )
+}
+
+fn us(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e6
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// The lines both plugins report: a call against its native baseline, a
+/// cached load against a compilation, an instantiation.
+struct Costs {
+    call: (&'static str, Duration),
+    baseline: (&'static str, Duration),
+    cached: Duration,
+    compiled: Duration,
+    instantiate: Duration,
+}
+
+impl Costs {
+    fn print(&self, instantiate_note: &str) {
+        let (call, baseline) = (self.call.1, self.baseline.1);
+        println!(
+            "  call {:<13}{:8.2} µs   {} {:.3} µs (overhead {:.2} µs; target 20 µs)",
+            self.call.0,
+            us(call),
+            self.baseline.0,
+            us(baseline),
+            us(call) - us(baseline)
+        );
+        println!(
+            "  load              {:8.3} ms from the artifact cache, {:.3} ms compiling ({:.0}x; target 2 ms)",
+            ms(self.cached),
+            ms(self.compiled),
+            ms(self.compiled) / ms(self.cached).max(1e-9)
+        );
+        println!("  instantiate       {:8.3} ms{instantiate_note}", ms(self.instantiate));
+    }
+}
+
 fn median(mut samples: Vec<Duration>) -> Duration {
     samples.sort();
     samples[samples.len() / 2]
@@ -50,25 +102,12 @@ fn main() {
     let compile = Instant::now();
     let plugin = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("echo loads");
     let compiled = compile.elapsed();
-    let cached = median(
-        (0..20)
-            .map(|_| {
-                let t = Instant::now();
-                let p = Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("echo loads");
-                assert!(p.cached);
-                t.elapsed()
-            })
-            .collect(),
-    );
-    let instantiate = median(
-        (0..20)
-            .map(|_| {
-                let t = Instant::now();
-                Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).expect("instantiates");
-                t.elapsed()
-            })
-            .collect(),
-    );
+    let cached = median_of(|| {
+        assert!(Plugin::from_bytes(&host, "echo", ECHO.as_bytes()).expect("echo loads").cached);
+    });
+    let instantiate = median_of(|| {
+        Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).expect("instantiates");
+    });
     let sandbox = Sandbox::new(&host, &plugin, Limits::default(), Grant::default()).unwrap();
     let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
     let calls = 20_000;
@@ -91,22 +130,15 @@ fn main() {
             t.elapsed()
         })
         .collect();
-    let us = |d: Duration| d.as_secs_f64() * 1e6;
-    let ms = |d: Duration| d.as_secs_f64() * 1e3;
     println!("plugin host, release, echo provider (a hand-written component)");
-    println!(
-        "  call info()       {:8.2} µs   native baseline {:.3} µs (overhead {:.2} µs; target 20 µs)",
-        us(plugin_call),
-        us(baseline),
-        us(plugin_call) - us(baseline)
-    );
-    println!(
-        "  load              {:8.3} ms from the artifact cache, {:.3} ms compiling ({:.1}x; target 2 ms)",
-        ms(cached),
-        ms(compiled),
-        ms(compiled) / ms(cached).max(1e-9)
-    );
-    println!("  instantiate       {:8.3} ms", ms(instantiate));
+    Costs {
+        call: ("info()", plugin_call),
+        baseline: ("native baseline", baseline),
+        cached,
+        compiled,
+        instantiate,
+    }
+    .print("");
     println!("  first call after a swap {:8.2} µs (the caller's pause; target 1 ms)", us(median(pauses)));
     replay(&host);
     let _ = std::fs::remove_dir_all(&cache);
@@ -122,15 +154,7 @@ fn replay(host: &Host) {
     let compile = Instant::now();
     let plugin = load();
     let compiled = compile.elapsed();
-    let cached = median(
-        (0..20)
-            .map(|_| {
-                let t = Instant::now();
-                assert!(load().cached);
-                t.elapsed()
-            })
-            .collect(),
-    );
+    let cached = median_of(|| assert!(load().cached));
     let request = Request {
         messages: vec![Message::new(Role::System, "You plan."), Message::new(Role::User, "Split the task.")],
         options: Options { json_mode: true, ..Options::default() },
@@ -141,15 +165,9 @@ fn replay(host: &Host) {
     cassette.push(&request, &Ok(answer));
     let text = serde_json::to_string(&cassette).expect("serialises");
     let grant = Grant::config([("cassette".to_string(), text)].into());
-    let instantiate = median(
-        (0..20)
-            .map(|_| {
-                let t = Instant::now();
-                Sandbox::new(host, &plugin, Limits::default(), grant.clone()).expect("instantiates");
-                t.elapsed()
-            })
-            .collect(),
-    );
+    let instantiate = median_of(|| {
+        Sandbox::new(host, &plugin, Limits::default(), grant.clone()).expect("instantiates");
+    });
     let sandbox = Sandbox::new(host, &plugin, Limits::default(), grant).unwrap();
     let mut provider = PluginProvider::new(&plugin, sandbox).unwrap();
     let mut native = Replay::new("bench", cassette);
@@ -160,20 +178,13 @@ fn replay(host: &Host) {
     let plugin_call = per_call(calls, || {
         std::hint::black_box(provider.complete(&request).unwrap().unwrap());
     });
-    let us = |d: Duration| d.as_secs_f64() * 1e6;
-    let ms = |d: Duration| d.as_secs_f64() * 1e3;
     println!("shipped replay plugin ({} KiB, Rust, WASI p2)", shipped.wasm.len() / 1024);
-    println!(
-        "  call complete()   {:8.2} µs   native Replay {:.2} µs (overhead {:.2} µs; target 20 µs)",
-        us(plugin_call),
-        us(baseline),
-        us(plugin_call) - us(baseline)
-    );
-    println!(
-        "  load              {:8.3} ms from the artifact cache, {:.1} ms compiling ({:.0}x; target 2 ms)",
-        ms(cached),
-        ms(compiled),
-        ms(compiled) / ms(cached).max(1e-9)
-    );
-    println!("  instantiate       {:8.3} ms (with its WASI context)", ms(instantiate));
+    Costs {
+        call: ("complete()", plugin_call),
+        baseline: ("native Replay", baseline),
+        cached,
+        compiled,
+        instantiate,
+    }
+    .print(" (with its WASI context)");
 }

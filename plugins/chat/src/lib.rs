@@ -22,7 +22,7 @@ pub use bindings::export_provider;
 pub use bindings::exports::dexter::llm::provider::Guest;
 
 use dexter_llm::chat::{self, Verdict};
-use dexter_llm::{Completion, LlmError, Message, Options, Request, Role, Usage};
+use dexter_llm::{Completion, LlmError, Message, Options, Request, Role};
 
 pub fn from_wit_request(r: wit::Request) -> Request {
     let role = |r: wit::Role| match r {
@@ -144,9 +144,4 @@ impl Endpoint {
             }
         }
     }
-}
-
-/// Usage counts, for plugins that make none up.
-pub fn no_usage() -> Usage {
-    Usage::default()
 }

@@ -243,7 +243,8 @@ impl Sandbox {
             config: self.grant.config.clone(),
             log: VecDeque::new(),
             wasi: self.grant.wasi(),
-            call_deadline: std::time::Instant::now() + self.limits.deadline.min(Duration::from_secs(1 << 32)),
+            // Both deadlines are set by `arm`, before anything runs.
+            call_deadline: std::time::Instant::now(),
             wait_cut: false,
             table: {
                 // Each resource (HTTP fields, streams) holds host memory
