@@ -48,9 +48,8 @@ fn place(sources: &SourceMap, span: Span) -> (String, usize) {
     (file.path.display().to_string(), file.line_column(span.start).line)
 }
 
-/// The `--emit ltl` output, as text or JSON.
 /// The mission in LTL, with the store its formulas live in.
-fn lowered(model: &Model) -> Result<(Ltl, MissionLtl), String> {
+pub fn lowered(model: &Model) -> Result<(Ltl, MissionLtl), String> {
     let mut ltl = Ltl::new();
     match dexter_compiler::ltl::lower::lower_mission(model, &mut ltl) {
         Some(mission) => Ok((ltl, mission)),
@@ -221,7 +220,7 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
     Ok(out)
 }
 
-fn translation_message(error: TranslationError) -> String {
+pub fn translation_message(error: TranslationError) -> String {
     match error {
         TranslationError::TooManyStates(n) => format!("the automaton has more than {n} states"),
         TranslationError::TooManyTerms(n) => {

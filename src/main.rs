@@ -9,10 +9,12 @@
 
 mod compile;
 mod draft;
+mod explain;
 mod fmt;
 mod plan;
 mod plugin;
 mod report;
+mod run;
 mod schedule;
 
 use std::io::{IsTerminal, Write};
@@ -159,9 +161,57 @@ enum Command {
         #[arg(long, default_value_t = 4)]
         max_answers: u32,
     },
-    /// Explain a diagnostic code, for instance `dexterc explain E0201`.
+    /// Run a mission against a simulated world: events, re-planning, verification, a run log.
+    Run {
+        /// The mission file (checked with everything it imports).
+        file: PathBuf,
+        /// A `dexter-scenario/1` file (default: the one in `scenarios/` beside the mission whose
+        /// `mission` field names it).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// `rules` (the mission's declared strategies), `replay:CASSETTE.json` or a provider
+        /// plugin (`FILE.wasm` or a shipped one's name).
+        #[arg(long, default_value = "rules")]
+        llm: String,
+        /// The world simulator plugin: `FILE.wasm` (a new build is swapped in while the mission
+        /// runs) or a shipped one's name.
+        #[arg(long, default_value = "grid-world")]
+        sim: String,
+        /// `auto` (approve every step), `ask` (prompt on the terminal) or `script FILE`
+        /// (recorded decisions).
+        #[arg(long, num_args = 1..=2, value_names = ["MODE", "FILE"])]
+        approve: Vec<String>,
+        /// Seed of the simulator's randomness (overrides the scenario's) and of the scheduler.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Simulated seconds after which the run ends.
+        #[arg(long, default_value_t = 3600.0)]
+        until: f64,
+        /// Simulated seconds per step of the world.
+        #[arg(long, default_value_t = 1.0)]
+        step: f64,
+        /// Seconds the scheduler may search per re-plan.
+        #[arg(long, default_value_t = 0.2)]
+        plan_time: f64,
+        /// Simulated seconds per wall-clock second (0: as fast as it goes).
+        #[arg(long, default_value_t = 0.0)]
+        pace: f64,
+        /// Write the run log (JSON lines) here, as the run goes.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Write the metrics (JSON) here at the end.
+        #[arg(long)]
+        metrics: Option<PathBuf>,
+        /// Baseline: the greedy list schedule instead of the optimiser.
+        #[arg(long, hide = true)]
+        greedy: bool,
+        /// Baseline: generate strategies at every event, whatever the policy says.
+        #[arg(long, hide = true)]
+        generate_every_event: bool,
+    },
+    /// Explain a diagnostic code (`dexterc explain E0201`) or a run log (`dexterc explain run.jsonl`).
     Explain {
-        /// The code; `all` lists every code.
+        /// The code (`all` lists every code), or a run log written by `dexterc run --log`.
         code: String,
     },
 }
@@ -240,7 +290,44 @@ fn main() -> ExitCode {
         Command::Ltl { formula, emit, ba } => translate(&formula, emit, ba),
         Command::Plugin { command: PluginCommand::Check { file, watch } } => plugin::check(&file, watch),
         Command::Plugin { command: PluginCommand::List { folders } } => plugin::list(&folders),
+        Command::Explain { code } if code.ends_with(".jsonl") || Path::new(&code).is_file() => {
+            explain::explain_log(Path::new(&code))
+        }
         Command::Explain { code } => explain(&code),
+        Command::Run {
+            file,
+            scenario,
+            llm,
+            sim,
+            approve,
+            seed,
+            until,
+            step,
+            plan_time,
+            pace,
+            log,
+            metrics,
+            greedy,
+            generate_every_event,
+        } => {
+            let args = run::RunArgs {
+                mission: &file,
+                scenario: scenario.as_deref(),
+                llm: &llm,
+                sim: &sim,
+                approve: &approve,
+                seed,
+                until,
+                step,
+                plan_time,
+                pace,
+                log: log.as_deref(),
+                metrics: metrics.as_deref(),
+                greedy,
+                generate_every_event,
+            };
+            with_model(&file, |model, sources| run::run(model, sources, &args))
+        }
         Command::Schedule { instance, time_limit, seed, out, progress } => {
             schedule::schedule(&schedule::ScheduleArgs {
                 instance: &instance,

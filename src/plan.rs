@@ -11,10 +11,8 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::ValueEnum;
-use dexter_compiler::dag::{OTHER_TASK, RelationKind};
 use dexter_compiler::model::{Model, TaskId};
 use dexter_compiler::source::SourceMap;
-use dexter_runtime::generate::layered::TaskRelation;
 use dexter_runtime::generate::{Ablation, Config, Generator, LayeredDag, LogEvent, Source};
 use dexter_runtime::ground::{self, TaskInstance};
 use dexter_runtime::llm::LlmProvider;
@@ -104,30 +102,6 @@ fn read_site(model: &Model, scene: Option<&Path>) -> Result<Site, String> {
     })
 }
 
-/// The task DAG's relations between task types, by name.
-fn relations(dag: &dexter_compiler::dag::TaskDag) -> Vec<TaskRelation> {
-    dag.graph
-        .edge_indices()
-        .filter_map(|e| {
-            let (a, b) = dag.graph.edge_endpoints(e)?;
-            let (from, to) = (&dag.graph[a], &dag.graph[b]);
-            let kind = match dag.graph[e].kind {
-                RelationKind::Precedence => "precedence",
-                RelationKind::Exclusion => "exclusion",
-                // Priorities are grounded from their conditions; together
-                // means one instant, which no schedule of durations meets.
-                RelationKind::Priority | RelationKind::Together => return None,
-            };
-            let plain = |n: &dexter_compiler::dag::TaskNode| n.instance.is_none() && n.task != OTHER_TASK;
-            (plain(from) && plain(to) && from.task != to.task).then(|| TaskRelation {
-                from: from.task.clone(),
-                to: to.task.clone(),
-                kind: kind.into(),
-            })
-        })
-        .collect()
-}
-
 /// Exit codes: 0 printed, 1 errors in the mission (diagnostics) or no plan
 /// exists, 2 unreadable or invalid input (scene, cassette, plugin, options).
 pub fn plan(model: &Model, sources: &SourceMap, args: &PlanArgs) -> ExitCode {
@@ -203,7 +177,7 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
     if args.log && generator.stats().queries() > 0 {
         eprint!("{}", generator.stats().to_text());
     }
-    let relations = relations(&dag);
+    let relations = ground::relations(&dag);
     if let PlanEmit::LayeredDag = args.emit {
         let layered = LayeredDag::build(&generated, &relations);
         return Ok(match args.format {

@@ -74,6 +74,16 @@ impl TraceChecker {
     /// The parts of the mission the trace breaks; empty when it satisfies
     /// the mission.
     pub fn check(&self, trace: &Trace) -> Result<Vec<Violation>, TraceError> {
+        self.check_parts(trace, |_| true)
+    }
+
+    /// [`TraceChecker::check`] on the parts `keep` selects only: a trace
+    /// of one rule binding says nothing of the other rules.
+    pub fn check_parts(
+        &self,
+        trace: &Trace,
+        keep: impl Fn(&Part) -> bool,
+    ) -> Result<Vec<Violation>, TraceError> {
         let letters = |steps: &[Vec<String>], offset: usize| -> Result<Vec<Vec<u32>>, TraceError> {
             steps
                 .iter()
@@ -103,7 +113,7 @@ impl TraceChecker {
         Ok(self
             .parts
             .iter()
-            .filter(|(_, _, tgba)| !tgba.accepts(&word))
+            .filter(|(part, _, tgba)| keep(part) && !tgba.accepts(&word))
             .map(|(part, formula, _)| Violation { part: part.clone(), formula: self.ltl.display(*formula) })
             .collect())
     }

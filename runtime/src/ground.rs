@@ -22,6 +22,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use dexter_compiler::dag::{OTHER_TASK, RelationKind, TaskDag, TaskNode};
 use dexter_compiler::model::{AttributeValue, Condition, Formula, Model, TaskId};
 use dexter_compiler::syntax::CompareOp;
 
@@ -47,6 +48,72 @@ pub struct TaskInstance {
     pub name: String,
 }
 
+/// The task DAG's relations between task types, by name.
+pub fn relations(dag: &TaskDag) -> Vec<TaskRelation> {
+    dag.graph
+        .edge_indices()
+        .filter_map(|e| {
+            let (a, b) = dag.graph.edge_endpoints(e)?;
+            let (from, to) = (&dag.graph[a], &dag.graph[b]);
+            let kind = match dag.graph[e].kind {
+                RelationKind::Precedence => "precedence",
+                RelationKind::Exclusion => "exclusion",
+                // Priorities are grounded from their conditions; together
+                // means one instant, which no schedule of durations meets.
+                RelationKind::Priority | RelationKind::Together => return None,
+            };
+            let plain = |n: &TaskNode| n.instance.is_none() && n.task != OTHER_TASK;
+            (plain(from) && plain(to) && from.task != to.task).then(|| TaskRelation {
+                from: from.task.clone(),
+                to: to.task.clone(),
+                kind: kind.into(),
+            })
+        })
+        .collect()
+}
+
+/// One way a reactive rule holds in the scene: its observation variables
+/// bound to site features (indices), and the task instances it asks for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RuleBinding {
+    /// The rule, 0-based in the mission's order.
+    pub rule: usize,
+    pub features: Vec<usize>,
+    pub tasks: Vec<TaskInstance>,
+}
+
+/// Every binding of every rule whose conditions hold, in rule then site
+/// order.
+pub fn rule_bindings(model: &Model, site: &Site) -> Vec<RuleBinding> {
+    let Some(mission) = &model.mission else { return Vec::new() };
+    let mut out = Vec::new();
+    for (index, rule) in mission.rules.iter().enumerate() {
+        let mut atoms = Vec::new();
+        atoms_of(&rule.body, &mut atoms);
+        for binding in bindings(site, &rule.observations) {
+            if !rule.condition.iter().all(|c| holds(c, &binding, site)) {
+                continue;
+            }
+            let tasks = atoms
+                .iter()
+                .map(|(task, args)| {
+                    let declared = &model.tasks[task.0 as usize];
+                    let feature = args.first().and_then(|var| binding.get(var.as_str()).copied());
+                    let name = match feature {
+                        Some(f) => format!("{}({})", declared.name, site.features[f].id),
+                        None => declared.name.clone(),
+                    };
+                    TaskInstance { task: *task, feature, name }
+                })
+                .collect();
+            let features =
+                rule.observations.iter().filter_map(|(_, var)| binding.get(var.as_str()).copied()).collect();
+            out.push(RuleBinding { rule: index, features, tasks });
+        }
+    }
+    out
+}
+
 /// The task instances the scene calls for: `nominal` once each, then the
 /// responses of every rule binding that holds, in site order.
 pub fn instances(model: &Model, site: &Site, nominal: &[TaskId]) -> Vec<TaskInstance> {
@@ -54,24 +121,8 @@ pub fn instances(model: &Model, site: &Site, nominal: &[TaskId]) -> Vec<TaskInst
     for &task in nominal {
         out.insert(TaskInstance { task, feature: None, name: model.tasks[task.0 as usize].name.clone() });
     }
-    let Some(mission) = &model.mission else { return out.into_iter().collect() };
-    for rule in &mission.rules {
-        let mut atoms = Vec::new();
-        atoms_of(&rule.body, &mut atoms);
-        for binding in bindings(site, &rule.observations) {
-            if !rule.condition.iter().all(|c| holds(c, &binding, site)) {
-                continue;
-            }
-            for (task, args) in &atoms {
-                let declared = &model.tasks[task.0 as usize];
-                let feature = args.first().and_then(|var| binding.get(var.as_str()).copied());
-                let name = match feature {
-                    Some(f) => format!("{}({})", declared.name, site.features[f].id),
-                    None => declared.name.clone(),
-                };
-                out.insert(TaskInstance { task: *task, feature, name });
-            }
-        }
+    for binding in rule_bindings(model, site) {
+        out.extend(binding.tasks);
     }
     // Sorted by task, then feature: the order of declarations and the site.
     out.into_iter().collect()

@@ -3,12 +3,14 @@
 //! (subtask generation: the strategies of each task, from the mission's
 //! declared strategies or a language model in four checked stages),
 //! `scene` (what is known of the site), `ground` (a layered DAG and a scene
-//! to a scheduling problem) and `schedule` (strategy choice, assignment and
-//! timing of subtasks).
+//! to a scheduling problem), `schedule` (strategy choice, assignment and
+//! timing of subtasks) and `run` (the event loop of a mission against a
+//! world, with verification gates, the safety net and the run log).
 
 pub mod draft;
 pub mod generate;
 pub mod ground;
+pub mod run;
 pub mod scene;
 pub mod schedule;
 

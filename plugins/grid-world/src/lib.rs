@@ -48,6 +48,11 @@ struct Scenario {
     #[serde(default)]
     #[allow(dead_code)]
     name: String,
+    /// The mission the scenario is for, relative to the file (the runtime
+    /// reads it; the simulator does not need it).
+    #[serde(default)]
+    #[allow(dead_code)]
+    mission: String,
     #[serde(default)]
     seed: u64,
     grid: GridSpec,

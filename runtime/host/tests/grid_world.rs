@@ -269,5 +269,5 @@ fn the_shipped_scenario_i_loads_and_runs_its_timeline() {
     assert_eq!(when("victim_a"), Some(40.0));
     assert_eq!(when("rescue_station_c"), Some(50.0));
     assert_eq!(when("sand_heap_a"), Some(60.0));
-    assert_eq!(failures, [(150.0, "firefighting_ugv_2".to_string())]);
+    assert_eq!(failures, [(100.0, "firefighting_ugv_2".to_string())]);
 }

@@ -1,0 +1,1221 @@
+//! A mission running against a world: the event loop of online adaptation.
+//!
+//! Each step of the [`World`] brings observations; they become events of
+//! the seven kinds ([`EventKind`]); the mission's policy names the modules
+//! each kind re-runs (comprehend: the task DAG grows a node per new
+//! instance; generate: strategies for the task types in play, through the
+//! generator and its cache; reschedule: an incremental re-plan from where
+//! the fleet is, warm-started from the last plan). Every step a human
+//! verifies (`verify` in the policy) goes through an [`Approver`]; every
+//! plan goes through the safety net ([`safety`] and the schedule
+//! validator) before a robot sees it; the plan is carried out by
+//! [`execute`]. Everything is written to the [`journal`] as it happens.
+//!
+//! The loop is synchronous and deterministic for a seed and a world: the
+//! caller (the CLI, on tokio) owns time, signals and printing.
+
+pub mod execute;
+pub mod journal;
+pub mod metrics;
+pub mod replan;
+pub mod safety;
+pub mod verify;
+pub mod world;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::{Duration, Instant};
+
+use dexter_compiler::dag::TaskDag;
+use dexter_compiler::model::{EventKind, Gate, Model, Module, TaskId};
+
+use crate::generate::layered::TaskRelation;
+use crate::generate::{Generator, LayeredDag, TaskStrategies};
+use crate::ground::{self, TaskInstance};
+use crate::scene::{Site, SiteFeature};
+use crate::schedule::problem::StrategySpec;
+use crate::schedule::validate::validate;
+use crate::schedule::{self, Fixed, Plan, Problem, SolutionFile};
+use execute::{Execution, Planned, RobotRun, Started};
+use journal::{Entry, EventRecord, ModuleRecord, PlanEntry, PlanRecord, RobotPlan};
+use metrics::Metrics;
+use safety::{MissionCheck, TaskWindow, Trigger};
+use verify::{Approver, Decision, Edit, Review};
+use world::{Observations, SubtaskState, World, WorldError};
+
+/// How a run goes.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub seed: u64,
+    /// Simulated seconds after which the run ends.
+    pub until: f64,
+    /// Simulated seconds per world step.
+    pub step: f64,
+    /// The scheduler's time per re-plan.
+    pub plan_time: Duration,
+    /// End once every task is done and nothing happened for this long.
+    pub idle_stop: f64,
+    /// Baseline: the greedy list schedule instead of the optimiser.
+    pub greedy: bool,
+    /// Baseline: run generation at every event, whatever the policy says.
+    pub generate_every_event: bool,
+    /// Save the world every this many steps, to restart from after a crash.
+    pub save_every: u32,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            seed: 0,
+            until: 3600.0,
+            step: 1.0,
+            plan_time: Duration::from_millis(200),
+            idle_stop: 120.0,
+            greedy: false,
+            generate_every_event: false,
+            save_every: 1,
+        }
+    }
+}
+
+/// What the log's first entry names.
+#[derive(Clone, Debug, Default)]
+pub struct Names {
+    pub mission: String,
+    pub scenario: String,
+    pub llm: String,
+}
+
+/// Everything a run starts from.
+pub struct Setup<'a> {
+    pub model: &'a Model,
+    /// The mission's task DAG (type level); it grows a node per instance.
+    pub dag: TaskDag,
+    /// Its precedences and exclusions between task types, by name.
+    pub relations: Vec<TaskRelation>,
+    pub check: MissionCheck,
+    pub generator: Generator<'a>,
+    /// The fleet at its starts and the world's known features.
+    pub site: Site,
+    pub options: Options,
+    pub names: Names,
+}
+
+/// An event: its kind and what it is about.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    pub kind: EventKind,
+    pub what: String,
+}
+
+/// What the loop reports as it goes.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub time: f64,
+    pub tasks_known: usize,
+    pub tasks_done: usize,
+    pub running: usize,
+    pub events: u32,
+}
+
+pub fn kind_name(kind: EventKind) -> &'static str {
+    EventKind::ALL.iter().find(|(k, _)| *k == kind).map_or("?", |(_, name)| name)
+}
+
+fn module_name(module: Module) -> &'static str {
+    Module::ALL.iter().find(|(m, _)| *m == module).map_or("?", |(_, name)| name)
+}
+
+/// One task instance the run knows of.
+#[derive(Clone, Debug)]
+struct TaskRun {
+    instance: TaskInstance,
+    started: Option<f64>,
+    done: Option<f64>,
+    /// The strategy it started with, as grounded then.
+    strategy: Option<StrategySpec>,
+    /// Rejected at the comprehension gate: never planned.
+    held: bool,
+    /// Subtasks finished for it, redone ones included.
+    subtasks_done: usize,
+}
+
+/// The sim time of the last thing that moved the mission on.
+const STALL_S: f64 = 60.0;
+
+pub struct Run<'a, 'h> {
+    model: &'a Model,
+    dag: TaskDag,
+    relations: Vec<TaskRelation>,
+    check: MissionCheck,
+    generator: Generator<'a>,
+    options: Options,
+    names: Names,
+    nominal: Vec<TaskId>,
+    site: Site,
+    strategies: BTreeMap<String, TaskStrategies>,
+    tasks: Vec<TaskRun>,
+    seen_bindings: BTreeSet<(usize, Vec<usize>)>,
+    triggers: Vec<Trigger>,
+    execution: Execution,
+    current: Option<(Problem, Plan)>,
+    edits: Vec<Edit>,
+    reviews: BTreeMap<Gate, usize>,
+    comprehended: BTreeSet<String>,
+    metrics: Metrics,
+    now: f64,
+    last_progress: f64,
+    approver: &'h mut dyn Approver,
+    journal: &'h mut dyn FnMut(&Entry),
+}
+
+impl<'a, 'h> Run<'a, 'h> {
+    pub fn new(setup: Setup<'a>, approver: &'h mut dyn Approver, journal: &'h mut dyn FnMut(&Entry)) -> Self {
+        let nominal = setup
+            .dag
+            .types
+            .iter()
+            .filter(|(_, n)| setup.dag.graph[**n].nominal)
+            .filter_map(|(name, _)| setup.model.tasks.iter().position(|t| t.name == *name))
+            .map(|i| TaskId(i as u32))
+            .collect();
+        let robots = setup
+            .site
+            .robots
+            .iter()
+            .map(|r| RobotRun {
+                id: r.id.clone(),
+                robot_type: r.robot_type.clone(),
+                alive: true,
+                pose: r.position,
+                running: None,
+                heading: None,
+                queue: Default::default(),
+            })
+            .collect();
+        Run {
+            model: setup.model,
+            dag: setup.dag,
+            relations: setup.relations,
+            check: setup.check,
+            generator: setup.generator,
+            options: setup.options,
+            names: setup.names,
+            nominal,
+            site: setup.site,
+            strategies: BTreeMap::new(),
+            tasks: Vec::new(),
+            seen_bindings: BTreeSet::new(),
+            triggers: Vec::new(),
+            execution: Execution { robots, ..Execution::default() },
+            current: None,
+            edits: Vec::new(),
+            reviews: BTreeMap::new(),
+            comprehended: BTreeSet::new(),
+            metrics: Metrics::default(),
+            now: 0.0,
+            last_progress: 0.0,
+            approver,
+            journal,
+        }
+    }
+
+    /// Runs to the end: the time limit, every task done and quiet for
+    /// `idle_stop`, `stop()` turning true, or a world lost for good. The
+    /// log's last entry holds the metrics returned.
+    pub fn run(
+        mut self,
+        world: &mut dyn World,
+        stop: &dyn Fn() -> bool,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Metrics {
+        let wall = Instant::now();
+        (self.journal)(&Entry::Start {
+            format: journal::FORMAT.into(),
+            mission: self.names.mission.clone(),
+            scenario: self.names.scenario.clone(),
+            seed: self.options.seed,
+            robots: self.execution.robots.iter().map(|r| r.id.clone()).collect(),
+            approver: self.approver.name().into(),
+            llm: self.names.llm.clone(),
+        });
+        let events = self.discover(&[]);
+        if !events.is_empty() {
+            self.respond(events);
+        }
+        let mut saved = world.save().ok();
+        let mut steps = 0u32;
+        let mut idle_since: Option<f64> = None;
+        let reason = loop {
+            match self.dispatch(world) {
+                Ok(events) if !events.is_empty() => {
+                    for event in &events {
+                        *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
+                    }
+                    self.respond(events);
+                    continue;
+                }
+                Ok(_) => {}
+                Err(reason) => break reason,
+            }
+            if stop() {
+                break "interrupted".to_string();
+            }
+            if self.now + 1e-9 >= self.options.until {
+                break format!("the time limit ({} s) was reached", self.options.until);
+            }
+            let quiet = self.tasks.iter().all(|t| t.done.is_some() || t.held)
+                && self.execution.robots.iter().all(|r| r.running.is_none());
+            idle_since = if quiet { idle_since.or(Some(self.now)) } else { None };
+            if idle_since.is_some_and(|t| self.now - t >= self.options.idle_stop) {
+                break format!("every task is done and nothing happened for {} s", self.options.idle_stop);
+            }
+            if let Some(message) = world.maintain() {
+                (self.journal)(&Entry::World { t: self.now, message });
+            }
+            let observations = match world.step(self.options.step) {
+                Ok(o) => o,
+                Err(error) => match self.recover(world, &saved, error) {
+                    Ok(o) => o,
+                    Err(reason) => break reason,
+                },
+            };
+            steps += 1;
+            if self.options.save_every > 0 && steps.is_multiple_of(self.options.save_every) {
+                saved = world.save().ok().or(saved);
+            }
+            let events = self.absorb(observations);
+            if !events.is_empty() {
+                self.respond(events);
+            }
+            if steps.is_multiple_of(60) {
+                progress(&Progress {
+                    time: self.now,
+                    tasks_known: self.tasks.iter().filter(|t| !t.held).count(),
+                    tasks_done: self.tasks.iter().filter(|t| t.done.is_some()).count(),
+                    running: self.execution.robots.iter().filter(|r| r.running.is_some()).count(),
+                    events: self.metrics.events.values().sum(),
+                });
+            }
+        };
+        self.finish(reason, wall.elapsed())
+    }
+
+    /// A world that lost its state is restored from the last save and the
+    /// step tried again, once.
+    fn recover(
+        &mut self,
+        world: &mut dyn World,
+        saved: &Option<world::Saved>,
+        error: WorldError,
+    ) -> Result<Observations, String> {
+        let WorldError::Lost(why) = &error else { return Err(format!("the world failed: {error}")) };
+        let Some(saved) = saved else { return Err(format!("the world {error}, and nothing was saved")) };
+        (self.journal)(&Entry::World {
+            t: self.now,
+            message: format!("the world lost its state ({why}); restarted from the last save"),
+        });
+        world.restore(saved).map_err(|e| format!("the world {error}, and restoring failed: {e}"))?;
+        world.step(self.options.step).map_err(|e| format!("the world failed again after a restart: {e}"))
+    }
+
+    // ------------------------------------------------------------ observing
+
+    /// Folds one step's observations into the run; the events they make.
+    fn absorb(&mut self, observations: Observations) -> Vec<Event> {
+        self.now = observations.time;
+        let mut events = Vec::new();
+        for (id, pose) in &observations.poses {
+            if let Some(robot) = self.execution.robot_mut(id) {
+                robot.pose = *pose;
+            }
+            if let Some(robot) = self.site.robots.iter_mut().find(|r| r.id == *id) {
+                robot.position = *pose;
+            }
+        }
+        for status in &observations.subtasks {
+            let Some(id) = self.execution.names.get(&status.name).cloned() else { continue };
+            match status.state {
+                SubtaskState::Done => events.extend(self.finished(&id)),
+                SubtaskState::Failed => {
+                    if let Some(started) = self.execution.started.remove(&id) {
+                        self.free_robot(&started.robot, &id);
+                        self.subtask_entry(&started.robot, &id, &started.task, "failed");
+                        events.push(Event { kind: EventKind::SubtaskStatus, what: format!("{id} failed") });
+                    }
+                }
+                SubtaskState::Running => {
+                    let threshold = self.model.policy.delay_threshold;
+                    if let Some(started) = self.execution.started.get_mut(&id) {
+                        started.delay = status.delay;
+                        if status.delay > threshold && !started.late_reported {
+                            started.late_reported = true;
+                            events.push(Event {
+                                kind: EventKind::SubtaskDelay,
+                                what: format!("{id} is {:.0} s late", status.delay),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        for robot in &observations.failures {
+            let Some(run) = self.execution.robot_mut(robot) else { continue };
+            if !run.alive {
+                continue;
+            }
+            run.alive = false;
+            run.queue.clear();
+            run.heading = None;
+            if let Some(id) = run.running.take()
+                && let Some(started) = self.execution.started.remove(&id)
+            {
+                self.subtask_entry(robot, &id, &started.task, "failed");
+            }
+            self.site.robots.retain(|r| r.id != *robot);
+            self.metrics.robots_failed.push(robot.clone());
+            events.push(Event { kind: EventKind::RobotFailure, what: robot.clone() });
+        }
+        let mut found = Vec::new();
+        let mut new_kind = BTreeSet::new();
+        for detection in &observations.detections {
+            if self.site.features.iter().any(|f| f.id == detection.id) {
+                continue;
+            }
+            if !self.model.features.iter().any(|f| f.name == detection.kind) {
+                (self.journal)(&Entry::World {
+                    t: self.now,
+                    message: format!(
+                        "{} reports `{}` of kind `{}`, which the mission does not declare; ignored",
+                        detection.by, detection.id, detection.kind
+                    ),
+                });
+                continue;
+            }
+            if !self.site.kinds().contains(detection.kind.as_str()) {
+                new_kind.insert(detection.id.clone());
+                events.push(Event {
+                    kind: EventKind::NewFeatureType,
+                    what: format!("{} ({})", detection.kind, detection.id),
+                });
+            }
+            self.site.features.push(SiteFeature {
+                id: detection.id.clone(),
+                kind: detection.kind.clone(),
+                position: detection.position,
+                attributes: detection.attributes.clone(),
+                known: false,
+            });
+            found.push(detection.id.clone());
+        }
+        if !found.is_empty() {
+            // A feature of a new kind is already an event of its own.
+            found.retain(|id| !new_kind.contains(id));
+            let discovered = self.discover(&found);
+            events.extend(discovered);
+        }
+        // Nothing running, nothing starting, work planned: something waits
+        // on what will never come. Plan again.
+        let waiting = self.execution.robots.iter().any(|r| r.alive && !r.queue.is_empty());
+        let running = self.execution.robots.iter().any(|r| r.running.is_some());
+        if events.is_empty() && waiting && !running && self.now - self.last_progress > STALL_S {
+            self.last_progress = self.now;
+            events.push(Event { kind: EventKind::SubtaskStatus, what: "the plan stalled".into() });
+        }
+        for event in &events {
+            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
+        }
+        events
+    }
+
+    /// New task instances and rule bindings after features were found
+    /// (`found`, by id); a feature that asks for nothing new is a new
+    /// feature instance.
+    fn discover(&mut self, found: &[String]) -> Vec<Event> {
+        let mut events = Vec::new();
+        for binding in ground::rule_bindings(self.model, &self.site) {
+            if self.seen_bindings.insert((binding.rule, binding.features.clone())) {
+                self.triggers.push(Trigger {
+                    rule: binding.rule,
+                    at: self.now,
+                    tasks: binding.tasks.iter().map(|t| t.name.clone()).collect(),
+                });
+            }
+        }
+        let mut asked_by: BTreeSet<usize> = BTreeSet::new();
+        for instance in ground::instances(self.model, &self.site, &self.nominal) {
+            if self.tasks.iter().any(|t| t.instance.name == instance.name) {
+                continue;
+            }
+            let name = &self.model.tasks[instance.task.0 as usize].name;
+            let kind = if !self.strategies.contains_key(name)
+                && !self.tasks.iter().any(|t| t.instance.task == instance.task)
+            {
+                EventKind::NewTaskType
+            } else if self.prioritised(&instance) {
+                EventKind::NewPriorityInstance
+            } else {
+                EventKind::NewTaskInstance
+            };
+            if let Some(f) = instance.feature {
+                asked_by.insert(f);
+            }
+            events.push(Event { kind, what: instance.name.clone() });
+            self.tasks.push(TaskRun {
+                instance,
+                started: None,
+                done: None,
+                strategy: None,
+                held: false,
+                subtasks_done: 0,
+            });
+        }
+        for id in found {
+            let index = self.site.features.iter().position(|f| f.id == *id);
+            if index.is_some_and(|i| !asked_by.contains(&i)) {
+                events.push(Event { kind: EventKind::NewFeatureInstance, what: id.clone() });
+            }
+        }
+        events
+    }
+
+    /// Whether a `prioritize` clause ranks this instance.
+    fn prioritised(&self, instance: &TaskInstance) -> bool {
+        let Some(mission) = &self.model.mission else { return false };
+        mission.priorities.iter().any(|p| p.high.task == instance.task || p.low.task == instance.task)
+    }
+
+    fn finished(&mut self, id: &str) -> Vec<Event> {
+        let Some(started) = self.execution.started.get_mut(id) else { return Vec::new() };
+        if started.end.is_some() {
+            return Vec::new();
+        }
+        started.end = Some(self.now);
+        let (robot, task) = (started.robot.clone(), started.task.clone());
+        self.free_robot(&robot, id);
+        self.subtask_entry(&robot, id, &task, "done");
+        self.last_progress = self.now;
+        if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == task) {
+            t.subtasks_done += 1;
+        }
+        self.metrics.subtasks_completed += 1;
+        if self.gated(Gate::Execution) {
+            let summary = format!("{robot} reports `{id}` done at {:.1} s", self.now);
+            if let Decision::Reject { reason, .. } = self.review(Gate::Execution, summary) {
+                // Not done after all: it is planned again.
+                self.execution.started.remove(id);
+                self.metrics.subtasks_completed -= 1;
+                self.subtask_entry(&robot, id, &task, "redo");
+                return vec![Event {
+                    kind: EventKind::SubtaskStatus,
+                    what: format!("{id} is not done: {reason}"),
+                }];
+            }
+        }
+        self.complete_task(&task);
+        Vec::new()
+    }
+
+    fn complete_task(&mut self, name: &str) {
+        let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == name) else { return };
+        let Some(strategy) = &t.strategy else { return };
+        if t.done.is_none() && strategy.subtasks.iter().all(|s| self.execution.done(&s.id)) {
+            t.done = Some(self.now);
+            self.metrics.tasks_completed += 1;
+            (self.journal)(&Entry::Subtask {
+                t: self.now,
+                robot: String::new(),
+                subtask: String::new(),
+                task: name.into(),
+                state: "task done".into(),
+            });
+        }
+    }
+
+    fn free_robot(&mut self, robot: &str, id: &str) {
+        if let Some(r) = self.execution.robot_mut(robot)
+            && r.running.as_deref() == Some(id)
+        {
+            r.running = None;
+        }
+    }
+
+    fn subtask_entry(&mut self, robot: &str, id: &str, task: &str, state: &str) {
+        (self.journal)(&Entry::Subtask {
+            t: self.now,
+            robot: robot.into(),
+            subtask: id.into(),
+            task: task.into(),
+            state: state.into(),
+        });
+    }
+
+    // ------------------------------------------------------------ gates
+
+    fn gated(&self, gate: Gate) -> bool {
+        self.model.policy.verify.contains(&gate)
+    }
+
+    fn review(&mut self, gate: Gate, summary: String) -> Decision {
+        let occurrence = {
+            let n = self.reviews.entry(gate).or_default();
+            *n += 1;
+            *n
+        };
+        let review = Review { gate, occurrence, time: self.now, summary };
+        let decision = self.approver.review(&review);
+        let (word, reason) = match &decision {
+            Decision::Approve => ("approve".to_string(), String::new()),
+            Decision::Reject { reason, edits } if edits.is_empty() => ("reject".to_string(), reason.clone()),
+            Decision::Reject { reason, edits } => (
+                format!("reject: {}", edits.iter().map(Edit::to_string).collect::<Vec<_>>().join("; ")),
+                reason.clone(),
+            ),
+        };
+        (self.journal)(&Entry::Review {
+            t: self.now,
+            gate: verify::gate_name(gate).into(),
+            occurrence,
+            by: self.approver.name().into(),
+            decision: word,
+            reason,
+        });
+        decision
+    }
+
+    // ------------------------------------------------------------ responding
+
+    /// Runs the modules the events' kinds name, in order, then logs it all.
+    fn respond(&mut self, events: Vec<Event>) {
+        let mut modules: BTreeMap<Module, Vec<String>> = BTreeMap::new();
+        for event in &events {
+            let mut named: Vec<Module> = self
+                .model
+                .policy
+                .events
+                .iter()
+                .find(|(k, _)| *k == event.kind)
+                .map(|(_, m)| m.clone())
+                .unwrap_or_default();
+            if self.options.generate_every_event && !named.contains(&Module::Generate) {
+                named.push(Module::Generate);
+            }
+            for module in named {
+                let why = modules.entry(module).or_default();
+                let kind = kind_name(event.kind).to_string();
+                if !why.contains(&kind) {
+                    why.push(kind);
+                }
+                *self
+                    .metrics
+                    .triggers
+                    .entry(kind_name(event.kind).into())
+                    .or_default()
+                    .entry(module_name(module).into())
+                    .or_default() += 1;
+            }
+        }
+        let mut records = Vec::new();
+        let mut warnings = Vec::new();
+        let mut plan = None;
+        let mut refused = None;
+        for (module, why) in modules {
+            let clock = Instant::now();
+            let queries = self.generator.stats().queries();
+            let log_mark = self.generator.log().len();
+            let changes = match module {
+                Module::Comprehend => self.comprehend(),
+                Module::Generate => self.generate(),
+                Module::Reschedule => match self.reschedule(&mut warnings) {
+                    Ok(Some(record)) => {
+                        let changes = record.changes.clone();
+                        plan = Some(record);
+                        changes
+                    }
+                    Ok(None) => vec!["nothing left to plan".into()],
+                    Err(why) => {
+                        self.metrics.refused_plans += 1;
+                        refused = Some(why);
+                        Vec::new()
+                    }
+                },
+            };
+            let ms = clock.elapsed().as_secs_f64() * 1000.0;
+            self.metrics.plan_time.entry(module_name(module).into()).or_default().add(ms);
+            let llm_queries = self.generator.stats().queries() - queries;
+            let stages = self.generator.log()[log_mark..]
+                .iter()
+                .filter(|e| matches!(e.event, crate::generate::LogEvent::Query { .. }))
+                .map(|e| format!("{}:{}", e.stage.map_or("one-shot".to_string(), |s| s.to_string()), e.task))
+                .collect();
+            records.push(ModuleRecord {
+                module: module_name(module).into(),
+                why,
+                ms,
+                changes,
+                llm_queries,
+                stages,
+            });
+        }
+        (self.journal)(&Entry::Events {
+            t: self.now,
+            events: events
+                .iter()
+                .map(|e| EventRecord { kind: kind_name(e.kind).into(), what: e.what.clone() })
+                .collect(),
+            modules: records,
+            plan,
+            refused,
+            warnings,
+        });
+    }
+
+    /// The task DAG gains a node for each instance not in it yet.
+    fn comprehend(&mut self) -> Vec<String> {
+        let fresh: Vec<usize> = (0..self.tasks.len())
+            .filter(|&i| !self.tasks[i].held && !self.comprehended.contains(&self.tasks[i].instance.name))
+            .collect();
+        let mut changes = Vec::new();
+        for &i in &fresh {
+            let instance = &self.tasks[i].instance;
+            let task = &self.model.tasks[instance.task.0 as usize].name;
+            if instance.feature.is_some() && self.dag.instantiate(task, &instance.name).is_some() {
+                changes.push(format!("task DAG: + {}", instance.name));
+            }
+            self.comprehended.insert(instance.name.clone());
+        }
+        if !fresh.is_empty() && self.gated(Gate::Comprehend) {
+            let mut summary = String::from("new task instances:\n");
+            for &i in &fresh {
+                summary.push_str(&format!("  {}\n", self.tasks[i].instance.name));
+            }
+            summary.push_str(&self.dag.to_text());
+            if let Decision::Reject { reason, .. } = self.review(Gate::Comprehend, summary) {
+                for &i in &fresh {
+                    if self.tasks[i].started.is_none() {
+                        self.tasks[i].held = true;
+                        changes.push(format!(
+                            "held by the operator: {} ({reason})",
+                            self.tasks[i].instance.name
+                        ));
+                    }
+                }
+            }
+        }
+        changes
+    }
+
+    /// Strategies for every task type in play; the generator skips a type
+    /// whose inputs did not change.
+    fn generate(&mut self) -> Vec<String> {
+        let mut types: Vec<TaskId> =
+            self.tasks.iter().filter(|t| t.done.is_none() && !t.held).map(|t| t.instance.task).collect();
+        types.sort();
+        types.dedup();
+        let mut changes = Vec::new();
+        let mut rounds = 0;
+        loop {
+            rounds += 1;
+            let generated = self.generator.generate(&self.site, &types);
+            let mut changed = Vec::new();
+            for g in generated {
+                if self.strategies.get(&g.task) != Some(&g) {
+                    changes.push(format!("strategies of {}: {}", g.task, g.strategies.len()));
+                    changed.push(g.task.clone());
+                    self.strategies.insert(g.task.clone(), g);
+                }
+            }
+            if changed.is_empty() || !self.gated(Gate::Generate) || rounds > 3 {
+                break;
+            }
+            let shown: Vec<TaskStrategies> =
+                changed.iter().filter_map(|t| self.strategies.get(t).cloned()).collect();
+            let summary = LayeredDag::build(&shown, &self.relations).to_text();
+            match self.review(Gate::Generate, summary) {
+                Decision::Approve => break,
+                Decision::Reject { reason, edits } if edits.is_empty() => {
+                    // The reason goes to the model with the site's news.
+                    self.site.news.push(format!("operator feedback: {reason}"));
+                    changes.push(format!("regenerated with the operator's feedback: {reason}"));
+                }
+                Decision::Reject { edits, .. } => {
+                    for edit in edits {
+                        if let Edit::Drop { task, strategy } = &edit
+                            && let Some(g) = self.strategies.get_mut(task)
+                            && *strategy <= g.strategies.len()
+                        {
+                            let gone = g.strategies.remove(strategy - 1);
+                            changes.push(format!(
+                                "dropped by the operator: {task} strategy {strategy} ({})",
+                                gone.description
+                            ));
+                        } else {
+                            changes.push(format!("ignored at the generate gate: {edit}"));
+                        }
+                    }
+                    break;
+                }
+            }
+        }
+        changes
+    }
+
+    fn reschedule(&mut self, warnings: &mut Vec<String>) -> Result<Option<PlanRecord>, String> {
+        let mut rounds = 0;
+        loop {
+            rounds += 1;
+            let record = self.plan_once(warnings)?;
+            let Some((record, installed)) = record else { return Ok(None) };
+            if !self.gated(Gate::Schedule) || rounds > 3 {
+                installed(self);
+                return Ok(Some(record));
+            }
+            let summary = plan_summary(&record);
+            match self.review(Gate::Schedule, summary) {
+                Decision::Approve => {
+                    installed(self);
+                    return Ok(Some(record));
+                }
+                Decision::Reject { reason, edits } => {
+                    if edits.is_empty() {
+                        warnings
+                            .push(format!("the plan was rejected without an edit ({reason}); it is kept"));
+                        installed(self);
+                        return Ok(Some(record));
+                    }
+                    self.edits.extend(edits);
+                }
+            }
+        }
+    }
+
+    /// One re-plan through the safety net; the plan and how to install it.
+    #[allow(clippy::type_complexity)]
+    fn plan_once(
+        &mut self,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<(PlanRecord, Box<dyn FnOnce(&mut Run<'a, 'h>)>)>, String> {
+        let active: Vec<TaskInstance> =
+            self.tasks.iter().filter(|t| t.done.is_none() && !t.held).map(|t| t.instance.clone()).collect();
+        if active.is_empty() {
+            self.install_nothing();
+            return Ok(None);
+        }
+        let strategies: Vec<TaskStrategies> = self.strategies.values().cloned().collect();
+        let grounding = ground::ground(self.model, &self.site, &strategies, &active, &self.relations);
+        for (instance, why) in &grounding.unplanned {
+            warnings.push(format!("{} is not planned: {why}", instance.name));
+        }
+        let replan = loop {
+            let under_way: BTreeMap<String, replan::UnderWay> = self
+                .tasks
+                .iter()
+                .filter(|t| t.done.is_none())
+                .filter_map(|t| {
+                    t.strategy.as_ref().map(|s| (t.instance.name.clone(), replan::UnderWay { strategy: s }))
+                })
+                .collect();
+            let replan = replan::build(
+                &grounding,
+                &under_way,
+                &self.execution,
+                &self.edits,
+                self.now,
+                self.options.step,
+            );
+            if replan.restart.is_empty() {
+                break replan;
+            }
+            warnings.extend(replan.warnings.iter().cloned());
+            for name in &replan.restart {
+                if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == *name) {
+                    t.strategy = None;
+                    t.started = None;
+                }
+            }
+        };
+        warnings.extend(replan.warnings.iter().cloned());
+        let mut replan = replan;
+        warnings.extend(replan::prune_unplannable(&mut replan.instance));
+        replan.fixed.retain(|f| {
+            replan
+                .instance
+                .tasks
+                .iter()
+                .any(|t| t.strategies.iter().any(|s| s.subtasks.iter().any(|x| x.id == f.subtask)))
+        });
+        if replan.instance.tasks.is_empty() {
+            self.install_nothing();
+            return Ok(None);
+        }
+        let problem = Problem::new(replan.instance.clone()).map_err(|e| format!("no plan: {e}"))?;
+        let fixed = replan
+            .fixed
+            .iter()
+            .map(|f| {
+                let subtask = problem.subtasks.iter().position(|s| s.id == f.subtask);
+                let robot = problem.robots.iter().position(|r| r.id == f.robot);
+                match (subtask, robot) {
+                    (Some(subtask), Some(robot)) => Ok(Fixed { subtask, robot, start: f.start }),
+                    _ => Err(format!("no plan: the running subtask `{}` is not in the problem", f.subtask)),
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let problem = problem.with_fixed(fixed, self.now).map_err(|e| format!("no plan: {e}"))?;
+        let options = schedule::Options {
+            time_limit: if self.options.greedy { Duration::ZERO } else { self.options.plan_time },
+            seed: self.options.seed,
+            warm_start: if self.options.greedy { None } else { self.current.clone() },
+            ..schedule::Options::default()
+        };
+        let outcome = schedule::solve(&problem, &options, |_| {}).map_err(|e| format!("no plan: {e}"))?;
+        let solution = SolutionFile::new(
+            &problem,
+            &outcome.plan,
+            outcome.bound,
+            outcome.status,
+            outcome.elapsed.as_secs_f64(),
+        );
+        // The safety net: the validator, the present, the mission.
+        let report = validate(&replan.instance, &solution);
+        if let Some(v) = report.violations.first() {
+            return Err(format!("the plan fails the schedule validator: {v}"));
+        }
+        let fixed_ids: BTreeSet<&str> = replan.fixed.iter().map(|f| f.subtask.as_str()).collect();
+        for robot in &solution.robots {
+            for entry in &robot.schedule {
+                if !fixed_ids.contains(entry.subtask.as_str()) && entry.start < self.now - 1e-6 {
+                    return Err(format!(
+                        "the plan starts `{}` at {:.1} s, in the past",
+                        entry.subtask, entry.start
+                    ));
+                }
+            }
+        }
+        let planned_start: BTreeMap<String, f64> = {
+            let mut m: BTreeMap<String, f64> = BTreeMap::new();
+            for (t, task) in replan.instance.tasks.iter().enumerate() {
+                let chosen = &task.strategies[outcome.plan.strategies[t]];
+                let ids: BTreeSet<&str> = chosen.subtasks.iter().map(|s| s.id.as_str()).collect();
+                for robot in &solution.robots {
+                    for entry in robot.schedule.iter().filter(|e| ids.contains(e.subtask.as_str())) {
+                        let start = m.entry(task.id.clone()).or_insert(f64::INFINITY);
+                        *start = start.min(entry.start);
+                    }
+                }
+            }
+            m
+        };
+        let windows = self.windows(&planned_start);
+        let in_trace: BTreeSet<&str> = windows.iter().map(|w| w.name.as_str()).collect();
+        let triggers: Vec<Trigger> = self
+            .triggers
+            .iter()
+            .filter(|t| t.tasks.iter().all(|name| in_trace.contains(name.as_str())))
+            .cloned()
+            .collect();
+        // Task types with an instance that no plan can hold now.
+        let planned_names: BTreeSet<&str> = replan.instance.tasks.iter().map(|t| t.id.as_str()).collect();
+        let mut unplannable: Vec<String> = self
+            .tasks
+            .iter()
+            .filter(|t| t.done.is_none() && !t.held && t.started.is_none())
+            .filter(|t| !planned_names.contains(t.instance.name.as_str()))
+            .map(|t| self.model.tasks[t.instance.task.0 as usize].name.clone())
+            .collect();
+        unplannable.sort();
+        unplannable.dedup();
+        let (broken, excused) = self.check.check_excusing(&windows, &triggers, &unplannable);
+        for line in excused {
+            warnings.push(format!("{line}, waiting on {} (cannot be planned)", unplannable.join(", ")));
+        }
+        if !broken.is_empty() {
+            return Err(format!("the mission checker refuses the plan: {}", broken.join("; ")));
+        }
+        // Accepted: what each robot will do, with what it waits for.
+        let mut planned = BTreeMap::new();
+        let mut queues: BTreeMap<String, Vec<String>> = BTreeMap::new();
+        let mut robots_record = Vec::new();
+        for (r, entries) in outcome.plan.robots.iter().enumerate() {
+            let robot = problem.robots[r].id.clone();
+            let mut record = Vec::new();
+            for &(j, start) in entries {
+                let sub = &problem.subtasks[j];
+                record.push(PlanEntry { subtask: sub.id.clone(), start, end: start + sub.duration });
+                if fixed_ids.contains(sub.id.as_str()) {
+                    continue;
+                }
+                let t = sub.task;
+                let task_id = &problem.tasks[t].id;
+                let spec = replan.instance.tasks[t]
+                    .strategies
+                    .iter()
+                    .flat_map(|s| s.subtasks.iter())
+                    .find(|s| s.id == sub.id)
+                    .cloned()
+                    .expect("a planned subtask is in the instance");
+                let wait_started = replan
+                    .instance
+                    .task_precedences
+                    .iter()
+                    .filter(|p| p.after == t)
+                    .map(|p| replan.instance.tasks[p.before].id.clone())
+                    .collect();
+                let own = planned_start.get(task_id).copied().unwrap_or(start);
+                let wait_done = replan
+                    .instance
+                    .task_exclusions
+                    .iter()
+                    .filter_map(|&[a, b]| {
+                        if a == t {
+                            Some(b)
+                        } else if b == t {
+                            Some(a)
+                        } else {
+                            None
+                        }
+                    })
+                    .map(|p| &replan.instance.tasks[p].id)
+                    .filter(|p| planned_start.get(*p).is_some_and(|s| *s < own))
+                    .cloned()
+                    .collect();
+                planned.insert(
+                    sub.id.clone(),
+                    Planned {
+                        task: task_id.clone(),
+                        skill: replan::world_skill(&spec.skill).to_string(),
+                        after: sub.after.iter().map(|&a| problem.subtasks[a].id.clone()).collect(),
+                        spec,
+                        wait_started,
+                        wait_done,
+                        planned_start: start,
+                    },
+                );
+                queues.entry(robot.clone()).or_default().push(sub.id.clone());
+            }
+            robots_record.push(RobotPlan { robot, entries: record });
+        }
+        let previous: BTreeMap<String, String> = self
+            .execution
+            .robots
+            .iter()
+            .flat_map(|r| r.queue.iter().map(move |id| (id.clone(), r.id.clone())))
+            .collect();
+        let mut changes = Vec::new();
+        for (robot, ids) in &queues {
+            for id in ids {
+                match previous.get(id) {
+                    None => changes.push(format!("+ {id} on {robot}")),
+                    Some(before) if before != robot => changes.push(format!("~ {id}: {before} -> {robot}")),
+                    _ => {}
+                }
+            }
+        }
+        for (id, robot) in &previous {
+            if !queues.values().any(|ids| ids.contains(id)) {
+                changes.push(format!("- {id} (was on {robot})"));
+            }
+        }
+        let record = PlanRecord {
+            makespan: outcome.plan.makespan,
+            bound: outcome.bound,
+            status: format!("{:?}", outcome.status).to_lowercase(),
+            robots: robots_record,
+            changes,
+        };
+        let length = planned.len();
+        let install = move |run: &mut Run<'a, 'h>| {
+            run.execution.planned = planned;
+            for robot in &mut run.execution.robots {
+                robot.queue = queues.remove(&robot.id).unwrap_or_default().into();
+                if robot.heading.as_ref().is_some_and(|(id, _)| robot.queue.front() != Some(id)) {
+                    robot.heading = None;
+                }
+            }
+            run.metrics.plan_length += length;
+            run.current = Some((problem, outcome.plan));
+            run.last_progress = run.now;
+        };
+        Ok(Some((record, Box::new(install))))
+    }
+
+    fn install_nothing(&mut self) {
+        self.execution.planned.clear();
+        for robot in &mut self.execution.robots {
+            robot.queue.clear();
+        }
+        self.current = None;
+    }
+
+    /// Each task's start: when it started, or when the plan starts it.
+    fn windows(&self, planned: &BTreeMap<String, f64>) -> Vec<TaskWindow> {
+        self.tasks
+            .iter()
+            .filter(|t| !t.held)
+            .filter_map(|t| {
+                let start = t.started.or_else(|| planned.get(&t.instance.name).copied())?;
+                Some(TaskWindow {
+                    name: t.instance.name.clone(),
+                    task: self.model.tasks[t.instance.task.0 as usize].name.clone(),
+                    start,
+                })
+            })
+            .collect()
+    }
+
+    // ------------------------------------------------------------ acting
+
+    /// Sends the next commands; a command the world refuses keeps that
+    /// robot off that task from then on, and is an event (re-plan).
+    fn dispatch(&mut self, world: &mut dyn World) -> Result<Vec<Event>, String> {
+        let tasks = &self.tasks;
+        let started =
+            |name: &str| tasks.iter().find(|t| t.instance.name == name).is_none_or(|t| t.started.is_some());
+        let done =
+            |name: &str| tasks.iter().find(|t| t.instance.name == name).is_none_or(|t| t.done.is_some());
+        let (commands, starts) = self.execution.dispatch(self.now, &started, &done);
+        let mut events = Vec::new();
+        if commands.is_empty() {
+            return Ok(events);
+        }
+        let mut refused = Vec::new();
+        if world.apply(&commands).is_err() {
+            // One at a time, to find the ones the world refuses.
+            for command in &commands {
+                match world.apply(std::slice::from_ref(command)) {
+                    Ok(()) => {}
+                    Err(WorldError::Refused(why)) => refused.push((command.clone(), why)),
+                    Err(error @ WorldError::Lost(_)) => return Err(format!("the world failed: {error}")),
+                }
+            }
+        }
+        for (command, why) in refused {
+            (self.journal)(&Entry::World {
+                t: self.now,
+                message: format!("{} refused a command: {why}", command.robot),
+            });
+            let id = match &command.kind {
+                world::CommandKind::Start(name) => self.execution.names.get(name).cloned(),
+                _ => self.execution.robot(&command.robot).and_then(|r| r.queue.front().cloned()),
+            };
+            if let world::CommandKind::Start(_) = &command.kind
+                && let Some(id) = &id
+            {
+                self.execution.started.remove(id);
+                self.free_robot(&command.robot, id);
+            }
+            // Not again: the robot drops the subtask, and keeps off its task.
+            if let Some(robot) = self.execution.robot_mut(&command.robot) {
+                robot.queue.clear();
+                robot.heading = None;
+            }
+            let task = id.as_ref().and_then(|id| self.execution.planned.get(id)).map(|p| p.task.clone());
+            if let Some(task) = task {
+                self.edits.push(Edit::Forbid { robot: command.robot.clone(), task: task.clone() });
+                events.push(Event {
+                    kind: EventKind::SubtaskStatus,
+                    what: format!("{} cannot work on {task}: {why}", command.robot),
+                });
+            }
+        }
+        for id in starts {
+            let Some(Started { task, robot, .. }) = self.execution.started.get(&id).cloned() else {
+                continue;
+            };
+            self.subtask_entry(&robot, &id, &task, "started");
+            self.last_progress = self.now;
+            let strategy = self.current.as_ref().and_then(|(problem, plan)| {
+                let t = problem.tasks.iter().position(|x| x.id == task)?;
+                problem.instance.tasks[t].strategies.get(plan.strategies[t]).cloned()
+            });
+            if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == task)
+                && t.started.is_none()
+            {
+                t.started = Some(self.now);
+                t.strategy = strategy;
+            }
+        }
+        Ok(events)
+    }
+
+    // ------------------------------------------------------------ ending
+
+    fn finish(mut self, reason: String, wall: Duration) -> Metrics {
+        let mut metrics = std::mem::take(&mut self.metrics);
+        let known: Vec<&TaskRun> = self.tasks.iter().filter(|t| !t.held).collect();
+        metrics.tasks_known = known.len();
+        metrics.llm_queries = self.generator.stats().queries();
+        metrics.sim_time_s = self.now;
+        metrics.wall_time_s = wall.as_secs_f64();
+        let windows: Vec<TaskWindow> = known
+            .iter()
+            .filter_map(|t| {
+                Some(TaskWindow {
+                    name: t.instance.name.clone(),
+                    task: self.model.tasks[t.instance.task.0 as usize].name.clone(),
+                    start: t.started?,
+                })
+            })
+            .collect();
+        let held: BTreeSet<&str> =
+            self.tasks.iter().filter(|t| t.held).map(|t| t.instance.name.as_str()).collect();
+        let triggers: Vec<Trigger> = self
+            .triggers
+            .iter()
+            .filter(|t| !t.tasks.iter().any(|n| held.contains(n.as_str())))
+            .cloned()
+            .collect();
+        metrics.violations = self
+            .check
+            .check(&windows, &triggers)
+            .into_iter()
+            .map(|v| v.replace("the plan", "the run"))
+            .collect();
+        for t in &known {
+            if t.done.is_none() {
+                metrics.violations.push(format!("{} was not completed", t.instance.name));
+            }
+        }
+        // SPL against the declared strategies (the rules provider's).
+        let mut declared = Generator::rules(self.model);
+        let mut spl = 0.0;
+        for t in &known {
+            if t.done.is_none() {
+                continue;
+            }
+            let shortest = declared
+                .generate_task(&self.site, t.instance.task)
+                .strategies
+                .iter()
+                .map(|s| s.subtasks.len())
+                .min()
+                .unwrap_or(t.subtasks_done);
+            spl += shortest as f64 / shortest.max(t.subtasks_done).max(1) as f64;
+        }
+        metrics.spl = if known.is_empty() { 0.0 } else { spl / known.len() as f64 };
+        metrics.success = !known.is_empty() && metrics.violations.is_empty();
+        (self.journal)(&Entry::End { t: self.now, reason, metrics: metrics.clone() });
+        metrics
+    }
+}
+
+/// A plan as the operator sees it at the schedule gate.
+pub fn plan_summary(record: &PlanRecord) -> String {
+    let mut out =
+        format!("plan: makespan {:.1} s (bound {:.1} s, {})\n", record.makespan, record.bound, record.status);
+    for robot in &record.robots {
+        if robot.entries.is_empty() {
+            continue;
+        }
+        out.push_str(&format!("  {}:\n", robot.robot));
+        for e in &robot.entries {
+            out.push_str(&format!("    {:>8.1} - {:>8.1}  {}\n", e.start, e.end, e.subtask));
+        }
+    }
+    if !record.changes.is_empty() {
+        out.push_str("changes:\n");
+        for c in &record.changes {
+            out.push_str(&format!("  {c}\n"));
+        }
+    }
+    out
+}

@@ -1,0 +1,141 @@
+//! The safety net: no plan reaches a robot unless the mission checker
+//! accepts the task trace it leads to and the schedule validator accepts
+//! the schedule. The same check reads the executed trace at the end.
+//!
+//! A task trace here is read with *start* events: a task proposition holds
+//! at the step where an instance of the task starts (its first subtask),
+//! an observation proposition at the step where a rule's binding is
+//! observed. That is the reading under which the scheduler's start-start
+//! precedences are exactly the mission's `before`/`until` words; windows
+//! that must not overlap (`never together`, exclusions) and tasks being
+//! finished are checked on the schedule itself.
+//!
+//! Rules are checked one binding at a time: the trace of a binding holds
+//! its observation and the starts of its own task instances (and of the
+//! parameterless tasks), so `extinguish(fire_b)` cannot stand in for
+//! `extinguish(fire_a)`. The nominal goals are checked on the starts of
+//! every task.
+
+use dexter_compiler::ltl::lower::MissionLtl;
+use dexter_compiler::ltl::{Ltl, Node};
+use dexter_compiler::trace::{Part, Trace, TraceChecker};
+
+/// When an instance of a task type runs, from its first subtask's start.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskWindow {
+    /// The instance (`extinguish(fire_a)`).
+    pub name: String,
+    /// Its task type, the proposition (`extinguish`).
+    pub task: String,
+    pub start: f64,
+}
+
+/// A rule binding observed at a time, with the instances it asks for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trigger {
+    pub rule: usize,
+    pub at: f64,
+    pub tasks: Vec<String>,
+}
+
+/// The mission's checker with each rule's observation propositions.
+pub struct MissionCheck {
+    checker: TraceChecker,
+    observations: Vec<Vec<String>>,
+    /// Task propositions the checker knows.
+    known: std::collections::BTreeSet<String>,
+}
+
+impl MissionCheck {
+    pub fn new(checker: TraceChecker, mission: &MissionLtl) -> MissionCheck {
+        let observations =
+            mission.rules.iter().map(|rule| props_of(checker.ltl(), rule.observation)).collect();
+        let known = checker.ltl().prop_names().iter().cloned().collect();
+        MissionCheck { checker, observations, known }
+    }
+
+    /// Every part of the mission the trace breaks, worded for a person;
+    /// empty when the trace satisfies the mission.
+    pub fn check(&self, windows: &[TaskWindow], triggers: &[Trigger]) -> Vec<String> {
+        self.check_excusing(windows, triggers, &[]).0
+    }
+
+    /// [`MissionCheck::check`], with the parts that name a task type of
+    /// `excused` (tasks that cannot be planned at all: no plan could keep
+    /// those parts) set apart in the second list.
+    pub fn check_excusing(
+        &self,
+        windows: &[TaskWindow],
+        triggers: &[Trigger],
+        excused: &[String],
+    ) -> (Vec<String>, Vec<String>) {
+        let mut broken = Vec::new();
+        let mut set_apart = Vec::new();
+        let everything: Vec<(f64, String)> = windows
+            .iter()
+            .filter(|w| self.known.contains(&w.task))
+            .map(|w| (w.start, w.task.clone()))
+            .collect();
+        let mut report = |trace: Trace, keep: &dyn Fn(&Part) -> bool, about: &str| {
+            let violations = match self.checker.check_parts(&trace, keep) {
+                Ok(violations) => violations,
+                Err(e) => return broken.push(format!("{about}: the trace cannot be read ({e:?})")),
+            };
+            for v in violations {
+                let line = format!("{about} breaks `{}`", v.formula);
+                let names_excused = v
+                    .formula
+                    .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                    .any(|word| excused.iter().any(|e| e == word));
+                if names_excused {
+                    set_apart.push(line);
+                } else {
+                    broken.push(line);
+                }
+            }
+        };
+        report(steps(everything), &|p| matches!(p, Part::Goal(_)), "the plan");
+        for trigger in triggers {
+            let mut events: Vec<(f64, String)> = windows
+                .iter()
+                .filter(|w| self.known.contains(&w.task))
+                .filter(|w| w.name == w.task || trigger.tasks.contains(&w.name))
+                .map(|w| (w.start, w.task.clone()))
+                .collect();
+            for prop in self.observations.get(trigger.rule).into_iter().flatten() {
+                events.push((trigger.at, prop.clone()));
+            }
+            let rule = trigger.rule;
+            let about = format!("the plan for {}", trigger.tasks.join(", "));
+            report(steps(events), &|p| matches!(p, Part::Rule(r, _) if *r == rule), &about);
+        }
+        for list in [&mut broken, &mut set_apart] {
+            list.sort();
+            list.dedup();
+        }
+        (broken, set_apart)
+    }
+}
+
+/// Events at (nearly) one time make one step; nothing happens after the last.
+fn steps(mut events: Vec<(f64, String)>) -> Trace {
+    events.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
+    let mut steps: Vec<(f64, Vec<String>)> = Vec::new();
+    for (time, prop) in events {
+        match steps.last_mut() {
+            Some((t, props)) if time - *t <= 1e-6 => props.push(prop),
+            _ => steps.push((time, vec![prop])),
+        }
+    }
+    Trace { steps: steps.into_iter().map(|(_, props)| props).collect(), cycle: Vec::new() }
+}
+
+fn props_of(ltl: &Ltl, formula: dexter_compiler::ltl::Formula) -> Vec<String> {
+    ltl.subformulas(formula)
+        .into_iter()
+        .filter_map(|f| match ltl.node(f) {
+            Node::Prop(p) => ltl.prop_names().get(*p as usize).cloned(),
+            _ => None,
+        })
+        .collect()
+}

@@ -1,0 +1,101 @@
+//! The world a run plays against, as the event loop sees it: commands out,
+//! observations back, and a saved state to restart from. The simulator
+//! plugin is one implementation (in `dexterc`, over the plugin host); tests
+//! use others. The types are the runtime's own, so the runtime does not
+//! depend on the plugin host.
+
+use std::collections::BTreeMap;
+
+/// A command to one robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Command {
+    pub robot: String,
+    pub kind: CommandKind,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum CommandKind {
+    MoveTo([f64; 2]),
+    /// Start a subtask where the robot is: `skill:subtask-id`, so a
+    /// simulator finds the skill before the `:`.
+    Start(String),
+    Stop,
+}
+
+/// A feature a robot (or the operator) reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    pub kind: String,
+    pub id: String,
+    pub position: [f64; 2],
+    pub attributes: BTreeMap<String, serde_json::Value>,
+    pub by: String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SubtaskState {
+    Running,
+    Done,
+    Failed,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SubtaskStatus {
+    pub robot: String,
+    /// The name the subtask was started with.
+    pub name: String,
+    pub state: SubtaskState,
+    /// Seconds behind the nominal duration.
+    pub delay: f64,
+}
+
+/// What one step of the world reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Observations {
+    /// Seconds since the scenario was loaded.
+    pub time: f64,
+    pub poses: Vec<(String, [f64; 2])>,
+    pub detections: Vec<Detection>,
+    pub subtasks: Vec<SubtaskStatus>,
+    /// Robots that failed during the step.
+    pub failures: Vec<String>,
+}
+
+/// How a world call failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WorldError {
+    /// The world refused the call (a command it cannot carry out); the
+    /// world is as it was.
+    Refused(String),
+    /// The world crashed or stalled and lost its state: restore a saved one.
+    Lost(String),
+}
+
+impl std::fmt::Display for WorldError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            WorldError::Refused(m) => write!(f, "refused: {m}"),
+            WorldError::Lost(m) => write!(f, "lost its state: {m}"),
+        }
+    }
+}
+
+/// A world's whole state, opaque to the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Saved {
+    pub version: String,
+    pub data: Vec<u8>,
+}
+
+/// The world the run plays against.
+pub trait World {
+    fn apply(&mut self, commands: &[Command]) -> Result<(), WorldError>;
+    fn step(&mut self, dt: f64) -> Result<Observations, WorldError>;
+    fn save(&mut self) -> Result<Saved, WorldError>;
+    fn restore(&mut self, saved: &Saved) -> Result<(), WorldError>;
+    /// Called between steps: where a world may be swapped for a new build
+    /// (the plugin host's hot swap). Returns a line for the log when it was.
+    fn maintain(&mut self) -> Option<String> {
+        None
+    }
+}
