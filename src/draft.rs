@@ -62,7 +62,7 @@ pub fn draft(args: &DraftArgs) -> ExitCode {
         eprintln!("error: {message}");
         ExitCode::from(code)
     };
-    let provider = match LlmChoice::parse(args.llm).and_then(|c| c.open()) {
+    let provider = match LlmChoice::parse(args.llm).and_then(|c| c.open(None)) {
         Ok(Some(provider)) => provider,
         Ok(None) => {
             return fail(2, "`draft` needs a model: --llm replay:CASSETTE.json or a plugin FILE.wasm".into());

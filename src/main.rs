@@ -9,6 +9,7 @@
 
 mod compile;
 mod draft;
+mod eval;
 mod explain;
 mod fmt;
 mod plan;
@@ -209,6 +210,30 @@ enum Command {
         #[arg(long, hide = true)]
         generate_every_event: bool,
     },
+    /// Seeded trials of the shipped scenarios, dexter and two baselines side by side (Table II).
+    Eval {
+        /// Trials per scenario and method; trial k uses seed SEED + k.
+        #[arg(long, default_value_t = 3)]
+        trials: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Only these cases (`I`, `II`, `mono`, `dual`, `compound`), comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// The provider: `declared` (a stand-in model in process answering with the declared
+        /// strategies, so queries are counted), `rules`, or any `--llm` of `dexterc run`.
+        #[arg(long, default_value = "declared")]
+        llm: String,
+        /// Seconds the scheduler may search per re-plan.
+        #[arg(long, default_value_t = 0.2)]
+        plan_time: f64,
+        /// Simulated seconds per trial (default: 3600 for I and II, 10 000 for the task mixes).
+        #[arg(long)]
+        until: Option<f64>,
+        /// Also write the table as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Explain a diagnostic code (`dexterc explain E0201`) or a run log (`dexterc explain run.jsonl`).
     Explain {
         /// The code (`all` lists every code), or a run log written by `dexterc run --log`.
@@ -294,6 +319,15 @@ fn main() -> ExitCode {
             explain::explain_log(Path::new(&code))
         }
         Command::Explain { code } => explain(&code),
+        Command::Eval { trials, seed, only, llm, plan_time, until, json } => eval::eval(&eval::EvalArgs {
+            trials,
+            seed,
+            only: &only,
+            llm: &llm,
+            plan_time,
+            until,
+            json: json.as_deref(),
+        }),
         Command::Run {
             file,
             scenario,
@@ -325,6 +359,7 @@ fn main() -> ExitCode {
                 metrics: metrics.as_deref(),
                 greedy,
                 generate_every_event,
+                quiet: false,
             };
             with_model(&file, |model, sources| run::run(model, sources, &args))
         }

@@ -52,6 +52,9 @@ pub struct PlanArgs<'a> {
 /// Where completions come from, as `--llm` names it.
 pub enum LlmChoice {
     Rules,
+    /// A stand-in model in process that answers every stage with the
+    /// mission's declared strategies: queries counted, no network.
+    Declared,
     Replay(PathBuf),
     Plugin(PathBuf),
 }
@@ -67,22 +70,36 @@ impl LlmChoice {
         }
         if text == "rules" {
             Ok(LlmChoice::Rules)
+        } else if text == "declared" {
+            Ok(LlmChoice::Declared)
         } else if let Some(path) = text.strip_prefix("replay:") {
             Ok(LlmChoice::Replay(path.into()))
         } else if text.ends_with(".wasm") || llm_plugins().any(|name| name == text) {
             Ok(LlmChoice::Plugin(text.into()))
         } else {
             Err(format!(
-                "--llm `{text}`: expected `rules`, `replay:CASSETTE.json`, a plugin `FILE.wasm` or a shipped plugin ({})",
+                "--llm `{text}`: expected `rules`, `declared`, `replay:CASSETTE.json`, a plugin `FILE.wasm` or a shipped plugin ({})",
                 llm_plugins().collect::<Vec<_>>().join(", ")
             ))
         }
     }
 
-    /// The provider, or `None` for the rules provider.
-    pub fn open(&self) -> Result<Option<Box<dyn LlmProvider>>, String> {
+    /// The provider, or `None` for the rules provider. `declared` plays the
+    /// mission's strategies, so it needs the mission.
+    pub fn open<'a>(&self, model: Option<&'a Model>) -> Result<Option<Box<dyn LlmProvider + 'a>>, String> {
         match self {
             LlmChoice::Rules => Ok(None),
+            LlmChoice::Declared => match model {
+                Some(model) => Ok(Some(Box::new(dexter_runtime::generate::scripted::Scripted::new(
+                    move |request: &dexter_runtime::llm::Request| {
+                        dexter_runtime::generate::scripted::declared_answer(model, request)
+                    },
+                )))),
+                None => {
+                    Err("`--llm declared` answers with a mission's declared strategies; there is none here"
+                        .into())
+                }
+            },
             LlmChoice::Replay(path) => Ok(Some(Box::new(Replay::open(path).map_err(|e| e.to_string())?))),
             LlmChoice::Plugin(path) => crate::plugin::llm_provider(path).map(Some),
         }
@@ -149,7 +166,7 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
     }
     let mut tasks: Vec<TaskId> = instances.iter().map(|i| i.task).collect();
     tasks.dedup();
-    let provider = choice.open().map_err(|e| (2, e))?;
+    let provider = choice.open(Some(model)).map_err(|e| (2, e))?;
     let mut generator = match provider {
         None => Generator::rules(model),
         Some(provider) => {

@@ -46,12 +46,14 @@ pub struct RunArgs<'a> {
     pub metrics: Option<&'a Path>,
     pub greedy: bool,
     pub generate_every_event: bool,
+    /// Print nothing (for `dexterc eval`).
+    pub quiet: bool,
 }
 
 /// Exit codes: 0 the run succeeded, 1 it ran but the mission was not
 /// accomplished (or the mission has errors), 2 unusable input.
 pub fn run(model: &Model, sources: &SourceMap, args: &RunArgs) -> ExitCode {
-    match prepare_and_run(model, sources, args) {
+    match execute(model, sources, args) {
         Ok(metrics) => {
             if metrics.success {
                 ExitCode::SUCCESS
@@ -66,9 +68,11 @@ pub fn run(model: &Model, sources: &SourceMap, args: &RunArgs) -> ExitCode {
     }
 }
 
-type Failure = (u8, String);
+/// An exit code and a message.
+pub type Failure = (u8, String);
 
-fn prepare_and_run(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Metrics, Failure> {
+/// One run, as `args` say; its metrics.
+pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Metrics, Failure> {
     if !(args.until.is_finite() && args.until > 0.0) {
         return Err((2, "--until must be a positive number of seconds".into()));
     }
@@ -100,13 +104,15 @@ fn prepare_and_run(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result
     let checker = dexter_compiler::trace::TraceChecker::new(ltl, &lowered, 20_000)
         .map_err(|e| (1, format!("the mission checker: {}", crate::compile::translation_message(e))))?;
     let check = MissionCheck::new(checker, &lowered);
-    let generator = match choice.open().map_err(|e| (2, e))? {
+    // The every-event baseline asks afresh each time: no cache, no skip, no budget.
+    let config = if args.generate_every_event {
+        Config { cache: false, budget: None, ..Config::default() }
+    } else {
+        Config { budget: model.policy.llm_budget, ..Config::default() }
+    };
+    let generator = match choice.open(Some(model)).map_err(|e| (2, e))? {
         None => Generator::rules(model),
-        Some(provider) => Generator::with_provider(
-            model,
-            provider,
-            Config { budget: model.policy.llm_budget, ..Config::default() },
-        ),
+        Some(provider) => Generator::with_provider(model, provider, config),
     };
     let mut world = SimWorld::open(args.sim, &scenario.text, args.pace).map_err(|e| (2, e))?;
     let options = Options {
@@ -132,7 +138,8 @@ fn prepare_and_run(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result
         None => None,
     };
     let mut log_failed = None;
-    let terminal = std::io::stderr().is_terminal();
+    let terminal = std::io::stderr().is_terminal() && !args.quiet;
+    let quiet = args.quiet;
     let mut journal = |entry: &Entry| {
         if let Some(out) = log.as_mut() {
             let line = serde_json::to_string(entry).unwrap_or_default();
@@ -140,16 +147,20 @@ fn prepare_and_run(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result
                 log_failed.get_or_insert(e.to_string());
             }
         }
-        narrate(entry, terminal);
+        if !quiet {
+            narrate(entry, terminal);
+        }
     };
-    eprintln!(
-        "run: {} on {} ({} robots), llm {}, approve {}",
-        args.mission.display(),
-        scenario_path.display(),
-        setup.site.robots.len(),
-        args.llm,
-        approver.name()
-    );
+    if !quiet {
+        eprintln!(
+            "run: {} on {} ({} robots), llm {}, approve {}",
+            args.mission.display(),
+            scenario_path.display(),
+            setup.site.robots.len(),
+            args.llm,
+            approver.name()
+        );
+    }
     // Ctrl-C on the runtime's one worker; the loop runs on this thread.
     // A second Ctrl-C ends the process at once.
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -186,7 +197,9 @@ fn prepare_and_run(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result
     if let Some(e) = log_failed {
         eprintln!("warning: the run log could not be written completely: {e}");
     }
-    eprint!("{}", summary(&metrics));
+    if !quiet {
+        eprint!("{}", summary(&metrics));
+    }
     if let Some(path) = args.metrics {
         let text = serde_json::to_string_pretty(&metrics).map_err(|e| (2, e.to_string()))?;
         crate::schedule::write_atomically(path, &(text + "\n"))
@@ -325,12 +338,14 @@ impl Approver for Ask {
 
 // ------------------------------------------------------------ the scenario
 
-/// `scenarios/*.json` beside the mission whose `mission` field names it.
-fn default_scenario(mission: &Path) -> Result<PathBuf, String> {
-    let dir = mission.parent().unwrap_or(Path::new(".")).join("scenarios");
+/// The scenario (`*.json` in `scenarios/` beside the mission, or beside it)
+/// whose `mission` field names the mission.
+pub fn default_scenario(mission: &Path) -> Result<PathBuf, String> {
+    let folder = mission.parent().unwrap_or(Path::new("."));
     let mut found = Vec::new();
     let mission_file = std::fs::canonicalize(mission).ok();
-    if let Ok(entries) = std::fs::read_dir(&dir) {
+    for dir in [folder.join("scenarios"), folder.to_path_buf()] {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
         let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
         paths.sort();
         for path in paths.into_iter().filter(|p| p.extension().is_some_and(|e| e == "json")) {
@@ -345,9 +360,9 @@ fn default_scenario(mission: &Path) -> Result<PathBuf, String> {
     }
     match found.len() {
         0 => Err(format!(
-            "no scenario for `{}`: none in `{}` names it in its `mission` field; give one with --scenario",
+            "no scenario for `{}`: no JSON file in `{}` or beside it names it in its `mission` field; give one with --scenario",
             mission.display(),
-            dir.display()
+            folder.join("scenarios").display()
         )),
         _ => Ok(found.remove(0)),
     }
