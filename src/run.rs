@@ -129,7 +129,8 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         scenario: scenario_path.display().to_string(),
         llm: args.llm.to_string(),
     };
-    let setup = Setup { model, dag, relations, check, generator, site, options, names };
+    let requests = scenario.requests.clone();
+    let setup = Setup { model, dag, relations, check, generator, site, options, names, requests };
     let mut log = match args.log {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path)
@@ -370,6 +371,7 @@ pub fn default_scenario(mission: &Path) -> Result<PathBuf, String> {
 
 struct Scenario {
     text: String,
+    requests: Vec<run::OperatorRequest>,
 }
 
 impl Scenario {
@@ -448,6 +450,39 @@ impl Scenario {
             errors
                 .push(format!("`skills` lacks skills the mission's strategies use: {}", missing.join(", ")));
         }
+        let mut requests = Vec::new();
+        for (i, r) in value.get("operator").and_then(|o| o.as_array()).into_iter().flatten().enumerate() {
+            let what = format!("operator[{i}]");
+            let at = r.get("at_s").and_then(|t| t.as_f64()).filter(|t| t.is_finite() && *t >= 0.0);
+            let name = r.get("task").and_then(|t| t.as_str()).unwrap_or("");
+            let feature = r.get("feature").and_then(|f| f.as_str()).map(str::to_string);
+            let Some(at) = at else {
+                errors.push(format!("{what}: `at_s` must be a time in seconds, zero or more"));
+                continue;
+            };
+            let Some(index) = model.tasks.iter().position(|t| t.name == name) else {
+                errors.push(format!(
+                    "{what}: no task `{name}` in the mission ({})",
+                    model.tasks.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+                ));
+                continue;
+            };
+            let parameterised = !model.tasks[index].params.is_empty();
+            if parameterised != feature.is_some() {
+                errors.push(if parameterised {
+                    format!("{what}: task `{name}` is about a feature: give its id in `feature`")
+                } else {
+                    format!("{what}: task `{name}` takes no feature")
+                });
+                continue;
+            }
+            requests.push(run::OperatorRequest {
+                at,
+                task: dexter_compiler::model::TaskId(index as u32),
+                feature,
+            });
+        }
+        requests.sort_by(|a, b| a.at.total_cmp(&b.at));
         if !errors.is_empty() {
             let mut message = format!("the scenario `{}` does not fit the mission:", path.display());
             for e in errors {
@@ -458,7 +493,7 @@ impl Scenario {
         if let (Some(seed), Some(object)) = (seed, value.as_object_mut()) {
             object.insert("seed".into(), seed.into());
         }
-        Ok(Scenario { text: value.to_string() })
+        Ok(Scenario { text: value.to_string(), requests })
     }
 }
 

@@ -162,6 +162,7 @@ fn scenario_i_runs_to_the_end_and_keeps_every_temporal_rule() {
         "rescue(victim_c)",
         "seal_leak(leak_a)",
         "contain_spill(spill_a)",
+        "report#2", // the operator asks for another report at 120 s
     ] {
         assert!(
             x.tasks.get(task).is_some_and(|t| t.1.is_some()),
@@ -173,6 +174,7 @@ fn scenario_i_runs_to_the_end_and_keeps_every_temporal_rule() {
     // The kinds of event the scenario's timeline makes.
     for kind in [
         "new task type",
+        "new task instance",
         "new priority instance",
         "new feature type",
         "new feature instance",
@@ -183,6 +185,7 @@ fn scenario_i_runs_to_the_end_and_keeps_every_temporal_rule() {
     }
     // The mission's words, on the executed trace.
     x.before("inspect", "report");
+    x.before("inspect", "report#2");
     x.before("inspect", "restore_power");
     for fire in ["extinguish(fire_a)", "extinguish(fire_b)"] {
         x.before("seal_leak(leak_a)", fire); // gas feeds fires

@@ -60,6 +60,7 @@ fn setup(model: &Model) -> Setup<'_> {
             ..Options::default()
         },
         names: Names::default(),
+        requests: Vec::new(),
     }
 }
 

@@ -53,6 +53,11 @@ struct Scenario {
     #[serde(default)]
     #[allow(dead_code)]
     mission: String,
+    /// Tasks the operator asks for at given times: the runtime's, not the
+    /// world's, so the simulator only lets them through.
+    #[serde(default)]
+    #[allow(dead_code)]
+    operator: Vec<Value>,
     #[serde(default)]
     seed: u64,
     grid: GridSpec,

@@ -98,6 +98,19 @@ pub struct Setup<'a> {
     pub site: Site,
     pub options: Options,
     pub names: Names,
+    /// Tasks the operator asks for at given times, in time order.
+    pub requests: Vec<OperatorRequest>,
+}
+
+/// A task the operator asks for while the mission runs: another report, a
+/// task type the mission's goals do not ask for, a task about a feature.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OperatorRequest {
+    /// Simulated seconds.
+    pub at: f64,
+    pub task: TaskId,
+    /// The feature a parameterised task is about, by id (known by then).
+    pub feature: Option<String>,
 }
 
 /// An event: its kind and what it is about.
@@ -164,6 +177,7 @@ pub struct Run<'a, 'h> {
     metrics: Metrics,
     now: f64,
     last_progress: f64,
+    requests: std::collections::VecDeque<OperatorRequest>,
     approver: &'h mut dyn Approver,
     journal: &'h mut dyn FnMut(&Entry),
 }
@@ -214,6 +228,7 @@ impl<'a, 'h> Run<'a, 'h> {
             metrics: Metrics::default(),
             now: 0.0,
             last_progress: 0.0,
+            requests: setup.requests.into(),
             approver,
             journal,
         }
@@ -283,7 +298,8 @@ impl<'a, 'h> Run<'a, 'h> {
             if self.options.save_every > 0 && steps.is_multiple_of(self.options.save_every) {
                 saved = world.save().ok().or(saved);
             }
-            let events = self.absorb(observations);
+            let mut events = self.absorb(observations);
+            events.extend(self.requested());
             if !events.is_empty() {
                 self.respond(events);
             }
@@ -474,6 +490,66 @@ impl<'a, 'h> Run<'a, 'h> {
             if index.is_some_and(|i| !asked_by.contains(&i)) {
                 events.push(Event { kind: EventKind::NewFeatureInstance, what: id.clone() });
             }
+        }
+        events
+    }
+
+    /// The operator's requests that are due: each a new task instance (of a
+    /// new type when nothing of its type was generated yet). Asking again
+    /// for a task done already makes a fresh instance of it (`report#2`).
+    fn requested(&mut self) -> Vec<Event> {
+        let mut events = Vec::new();
+        while self.requests.front().is_some_and(|r| r.at <= self.now + 1e-9) {
+            let Some(request) = self.requests.pop_front() else { break };
+            let declared = &self.model.tasks[request.task.0 as usize].name;
+            let feature =
+                request.feature.as_ref().map(|id| self.site.features.iter().position(|f| f.id == *id));
+            let feature = match feature {
+                Some(None) => {
+                    let id = request.feature.clone().unwrap_or_default();
+                    (self.journal)(&Entry::World {
+                        t: self.now,
+                        message: format!(
+                            "the operator asks for {declared}({id}), but `{id}` is not known yet; ignored"
+                        ),
+                    });
+                    continue;
+                }
+                Some(Some(f)) => Some(f),
+                None => None,
+            };
+            let base = match feature {
+                Some(f) => format!("{declared}({})", self.site.features[f].id),
+                None => declared.clone(),
+            };
+            let open = self.tasks.iter().any(|t| t.instance.name == base && t.done.is_none() && !t.held);
+            if open {
+                continue;
+            }
+            let taken = |name: &str| self.tasks.iter().any(|t| t.instance.name == name);
+            let name =
+                (1..).map(|k| if k == 1 { base.clone() } else { format!("{base}#{k}") }).find(|n| !taken(n));
+            let Some(name) = name else { continue };
+            let instance = TaskInstance { task: request.task, feature, name: name.clone() };
+            let kind = if !self.strategies.contains_key(declared.as_str()) {
+                EventKind::NewTaskType
+            } else if self.prioritised(&instance) {
+                EventKind::NewPriorityInstance
+            } else {
+                EventKind::NewTaskInstance
+            };
+            events.push(Event { kind, what: format!("{name} (the operator asks)") });
+            self.tasks.push(TaskRun {
+                instance,
+                started: None,
+                done: None,
+                strategy: None,
+                held: false,
+                subtasks_done: 0,
+            });
+        }
+        for event in &events {
+            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
         }
         events
     }
@@ -1125,7 +1201,12 @@ impl<'a, 'h> Run<'a, 'h> {
             self.last_progress = self.now;
             let strategy = self.current.as_ref().and_then(|(problem, plan)| {
                 let t = problem.tasks.iter().position(|x| x.id == task)?;
-                problem.instance.tasks[t].strategies.get(plan.strategies[t]).cloned()
+                let mut strategy = problem.instance.tasks[t].strategies.get(plan.strategies[t]).cloned()?;
+                // Kept as grounded: the next re-plan restricts robots afresh.
+                for sub in &mut strategy.subtasks {
+                    sub.skill = replan::base_skill(&sub.skill).to_string();
+                }
+                Some(strategy)
             });
             if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == task)
                 && t.started.is_none()

@@ -224,10 +224,16 @@ fn restrict(instance: &mut Instance, id: &str, allowed: &dyn Fn(&str) -> bool) {
     }
 }
 
+/// The skill as grounded, without any restriction suffix
+/// (`suppression_uav/spray_water#...` is `suppression_uav/spray_water`).
+pub fn base_skill(skill: &str) -> &str {
+    skill.split('#').next().unwrap_or(skill)
+}
+
 /// The skill as the world knows it: without the robot type and any
 /// restriction suffix (`suppression_uav/spray_water#..` is `spray_water`).
 pub fn world_skill(skill: &str) -> &str {
-    let skill = skill.split('#').next().unwrap_or(skill);
+    let skill = base_skill(skill);
     skill.rsplit('/').next().unwrap_or(skill)
 }
 
