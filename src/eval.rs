@@ -12,13 +12,14 @@ use dexter_runtime::run::metrics::Metrics;
 
 use crate::run::{RunArgs, execute};
 
-/// The scenarios: a label, the mission, and simulated seconds per trial.
-const CASES: [(&str, &str, f64); 5] = [
-    ("I", "missions/industrial_emergency.dx", 3600.0),
-    ("II", "missions/arctic_protection.dx", 3600.0),
-    ("mono", "missions/trials/mono.dx", 10_000.0),
-    ("dual", "missions/trials/dual.dx", 10_000.0),
-    ("compound", "missions/trials/compound.dx", 10_000.0),
+/// The scenarios: a label, the mission, and simulated seconds per trial
+/// (`None`: until every task is done and quiet).
+const CASES: [(&str, &str, Option<f64>); 5] = [
+    ("I", "missions/industrial_emergency.dx", None),
+    ("II", "missions/arctic_protection.dx", None),
+    ("mono", "missions/trials/mono.dx", Some(10_000.0)),
+    ("dual", "missions/trials/dual.dx", Some(10_000.0)),
+    ("compound", "missions/trials/compound.dx", Some(10_000.0)),
 ];
 
 #[derive(Clone, Copy, PartialEq)]
@@ -47,7 +48,7 @@ pub struct EvalArgs<'a> {
     pub only: &'a [String],
     pub llm: &'a str,
     pub plan_time: f64,
-    /// Overrides each case's simulated seconds.
+    /// Overrides each case's simulated seconds (and runs each to that time).
     pub until: Option<f64>,
     pub json: Option<&'a Path>,
 }
@@ -118,7 +119,7 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
                     sim: "grid-world",
                     approve: &[],
                     seed: Some(seed),
-                    until: args.until.unwrap_or(until),
+                    until: args.until.or(until),
                     step: 1.0,
                     plan_time: args.plan_time,
                     pace: 0.0,

@@ -23,8 +23,13 @@ pub fn explain_log(path: &Path) -> ExitCode {
         }
     };
     match journal::read(&text) {
-        Ok(entries) => {
+        Ok((entries, cut)) => {
             print!("{}", render(&entries));
+            if cut {
+                eprintln!(
+                    "note: the log's last line is cut off (the run was stopped while writing it); left out"
+                );
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {

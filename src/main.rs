@@ -185,9 +185,10 @@ enum Command {
         /// Seed of the simulator's randomness (overrides the scenario's) and of the scheduler.
         #[arg(long)]
         seed: Option<u64>,
-        /// Simulated seconds after which the run ends.
-        #[arg(long, default_value_t = 3600.0)]
-        until: f64,
+        /// Run to this many simulated seconds (default: until every task is done and nothing has
+        /// happened for 120 s, at most 3600 s).
+        #[arg(long)]
+        until: Option<f64>,
         /// Simulated seconds per step of the world.
         #[arg(long, default_value_t = 1.0)]
         step: f64,
@@ -227,7 +228,8 @@ enum Command {
         /// Seconds the scheduler may search per re-plan.
         #[arg(long, default_value_t = 0.2)]
         plan_time: f64,
-        /// Simulated seconds per trial (default: 3600 for I and II, 10 000 for the task mixes).
+        /// Simulated seconds per trial (default: I and II until every task is done and quiet, the
+        /// task mixes 10 000 s).
         #[arg(long)]
         until: Option<f64>,
         /// Also write the table as JSON here.

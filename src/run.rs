@@ -38,7 +38,8 @@ pub struct RunArgs<'a> {
     pub sim: &'a str,
     pub approve: &'a [String],
     pub seed: Option<u64>,
-    pub until: f64,
+    /// Run to this time; `None`: until quiet, at most an hour.
+    pub until: Option<f64>,
     pub step: f64,
     pub plan_time: f64,
     pub pace: f64,
@@ -51,16 +52,13 @@ pub struct RunArgs<'a> {
 }
 
 /// Exit codes: 0 the run succeeded, 1 it ran but the mission was not
-/// accomplished (or the mission has errors), 2 unusable input.
+/// accomplished (or the mission has errors), 2 unusable input, 130 it was
+/// interrupted (Ctrl-C).
 pub fn run(model: &Model, sources: &SourceMap, args: &RunArgs) -> ExitCode {
     match execute(model, sources, args) {
-        Ok(metrics) => {
-            if metrics.success {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
-        }
+        Ok(metrics) if metrics.ended == "interrupted" => ExitCode::from(130),
+        Ok(metrics) if metrics.success => ExitCode::SUCCESS,
+        Ok(_) => ExitCode::from(1),
         Err((code, message)) => {
             eprintln!("error: {message}");
             ExitCode::from(code)
@@ -73,7 +71,7 @@ pub type Failure = (u8, String);
 
 /// One run, as `args` say; its metrics.
 pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Metrics, Failure> {
-    if !(args.until.is_finite() && args.until > 0.0) {
+    if args.until.is_some_and(|u| !(u.is_finite() && u > 0.0)) {
         return Err((2, "--until must be a positive number of seconds".into()));
     }
     if !(args.step.is_finite() && args.step > 0.0 && args.step <= 60.0) {
@@ -88,6 +86,12 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
     }
     if !(args.plan_time.is_finite() && args.plan_time >= 0.0) {
         return Err((2, "--plan-time must be a non-negative number of seconds".into()));
+    }
+    if let Some(path) = args.metrics {
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !folder.is_dir() {
+            return Err((2, format!("cannot write `{}`: no folder `{}`", path.display(), folder.display())));
+        }
     }
     let stop = Arc::new(AtomicBool::new(false));
     let mut approver = approver(args.approve, &stop)?;
@@ -117,7 +121,8 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
     let mut world = SimWorld::open(args.sim, &scenario.text, args.pace).map_err(|e| (2, e))?;
     let options = Options {
         seed: args.seed.unwrap_or(0),
-        until: args.until,
+        until: args.until.unwrap_or(3600.0),
+        idle_stop: if args.until.is_some() { f64::INFINITY } else { Options::default().idle_stop },
         step: args.step,
         plan_time: Duration::from_secs_f64(args.plan_time),
         greedy: args.greedy,

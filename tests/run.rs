@@ -381,7 +381,7 @@ fn ctrl_c_ends_the_run_with_the_log_and_metrics_written() {
     let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
     let out = child.wait_with_output().unwrap();
-    assert_eq!(out.status.code(), Some(1), "a cut run did not accomplish the mission: {}", text(&out.stderr));
+    assert_eq!(out.status.code(), Some(130), "an interrupted run says so: {}", text(&out.stderr));
     let last = entries(&log).pop().unwrap();
     assert_eq!(last["entry"], "end");
     assert_eq!(last["reason"], "interrupted");

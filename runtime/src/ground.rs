@@ -172,6 +172,19 @@ fn holds(condition: &Condition, binding: &BTreeMap<&str, usize>, site: &Site) ->
     feature_meets(&site.features[f], condition)
 }
 
+/// Whether some `prioritize` clause ranks the instance: its task is that
+/// of a class, and its feature meets the class's conditions.
+pub fn ranked(model: &Model, site: &Site, instance: &TaskInstance) -> bool {
+    let Some(mission) = &model.mission else { return false };
+    let meets = |class: &dexter_compiler::model::TaskClass| {
+        class.task == instance.task
+            && instance.feature.map_or(class.condition.is_empty(), |f| {
+                class.condition.iter().all(|c| feature_meets(&site.features[f], c))
+            })
+    };
+    mission.priorities.iter().any(|p| meets(&p.high) || meets(&p.low))
+}
+
 /// An absent attribute meets no condition: an unknown severity is not
 /// `severe`.
 fn feature_meets(feature: &SiteFeature, condition: &Condition) -> bool {

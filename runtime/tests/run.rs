@@ -302,3 +302,43 @@ fn a_rejected_comprehension_holds_the_new_instances() {
     assert_eq!(metrics.tasks_known, 5, "the fire is not a task: {metrics:#?}");
     assert!(!log.iter().any(|e| matches!(e, Entry::Subtask { task, .. } if task == "extinguish(fire_x)")));
 }
+
+#[test]
+fn losing_the_world_at_any_step_loses_no_command() {
+    let model = model();
+    for k in 1..60 {
+        let mut world = Toy::new(&Site::initial(&model));
+        world.lose_at = vec![k];
+        let (metrics, _) = run(&model, &mut world, &mut AutoApprove);
+        assert!(metrics.success, "lost at step {k}: {:?}", metrics.violations);
+        assert!(
+            metrics.sim_time_s < 400.0,
+            "lost at step {k}: the run dragged on to {} s",
+            metrics.sim_time_s
+        );
+    }
+}
+
+#[test]
+fn findings_after_their_response_started_do_not_block_later_plans() {
+    let model = model();
+    let mut world = Toy::new(&Site::initial(&model));
+    let small = BTreeMap::from([("size".to_string(), "small".into()), ("spread".to_string(), 0.05.into())]);
+    let leak =
+        BTreeMap::from([("rate".to_string(), "low".into()), ("concentration".to_string(), 2000.into())]);
+    // A fire after the severe victim's rescue began (the rule pairing them
+    // comes too late to order them), and a leak that asks for a report after
+    // the report was sent: another report.
+    world.timeline.push((60.0, "fire".into(), "fire_y".into(), [30.0, 44.0], small));
+    world.timeline.push((90.0, "gas_leak".into(), "leak_y".into(), [26.0, 18.0], leak));
+    let (metrics, log) = run(&model, &mut world, &mut AutoApprove);
+    assert!(metrics.success, "{:?}", metrics.violations);
+    assert_eq!(metrics.refused_plans, 0);
+    let done = |task: &str| {
+        log.iter()
+            .any(|e| matches!(e, Entry::Subtask { task: t, state, .. } if t == task && state == "task done"))
+    };
+    for task in ["extinguish(fire_y)", "seal_leak(leak_y)", "report#2"] {
+        assert!(done(task), "{task} was not done");
+    }
+}

@@ -41,8 +41,12 @@ pub struct Planned {
     pub after: Vec<String>,
     /// Tasks that must have started.
     pub wait_started: Vec<String>,
-    /// Tasks that must be finished (exclusions the plan orders first).
+    /// Tasks that must be finished (exclusions the plan orders first, or
+    /// that were under way when it was made).
     pub wait_done: Vec<String>,
+    /// Tasks that must not be under way when this one's first subtask
+    /// starts (every exclusion partner): the guard behind the plan.
+    pub excluded: Vec<String>,
     pub planned_start: f64,
 }
 
@@ -112,9 +116,12 @@ impl Execution {
                 continue;
             };
             let here = distance(robot.pose, planned.spec.location) <= ARRIVED_M;
+            let own_started = task_started(&planned.task) || newly.contains(&planned.task);
+            let partner_running = |t: &String| (task_started(t) || newly.contains(t)) && !task_done(t);
             let released = planned.after.iter().all(|a| done.contains(a))
                 && planned.wait_started.iter().all(|t| task_started(t) || newly.contains(t))
-                && planned.wait_done.iter().all(|t| task_done(t));
+                && planned.wait_done.iter().all(|t| task_done(t))
+                && (own_started || !planned.excluded.iter().any(partner_running));
             let robot_id = robot.id.clone();
             if here && released {
                 let name = world_name(&planned.skill, &next);

@@ -127,15 +127,25 @@ pub struct PlanEntry {
     pub end: f64,
 }
 
-/// Reads a whole log; an error names the line.
-pub fn read(text: &str) -> Result<Vec<Entry>, String> {
+/// Reads a whole log; an error names the line. A last line cut off in
+/// the middle (the run was killed while writing it) is left out: the
+/// returned flag says so.
+pub fn read(text: &str) -> Result<(Vec<Entry>, bool), String> {
     let mut entries = Vec::new();
-    for (n, line) in text.lines().enumerate() {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut cut = false;
+    for (n, line) in lines.iter().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let entry: Entry =
-            serde_json::from_str(line).map_err(|e| format!("line {}: not a run log entry: {e}", n + 1))?;
+        let entry: Entry = match serde_json::from_str(line) {
+            Ok(entry) => entry,
+            Err(e) if n + 1 == lines.len() && !text.ends_with('\n') && e.is_eof() => {
+                cut = true;
+                continue;
+            }
+            Err(e) => return Err(format!("line {}: not a run log entry: {e}", n + 1)),
+        };
         if let Entry::Start { format, .. } = &entry
             && format != FORMAT
         {
@@ -147,7 +157,7 @@ pub fn read(text: &str) -> Result<Vec<Entry>, String> {
         entries.push(entry);
     }
     match entries.first() {
-        Some(Entry::Start { .. }) => Ok(entries),
+        Some(Entry::Start { .. }) => Ok((entries, cut)),
         Some(_) => Err("line 1: a run log starts with its `start` entry".into()),
         None => Err("the log is empty".into()),
     }

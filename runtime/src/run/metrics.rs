@@ -48,6 +48,11 @@ pub struct Metrics {
     pub robots_failed: Vec<String>,
     /// Parts of the mission the executed trace breaks, and tasks left undone.
     pub violations: Vec<String>,
+    /// Rules observed only after their tasks had started: they could not
+    /// order them (not counted against success).
+    pub notes: Vec<String>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
+    /// Why the run ended (`interrupted` after Ctrl-C).
+    pub ended: String,
 }

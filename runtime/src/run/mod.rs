@@ -32,7 +32,7 @@ use crate::generate::layered::TaskRelation;
 use crate::generate::{Generator, LayeredDag, TaskStrategies};
 use crate::ground::{self, TaskInstance};
 use crate::scene::{Site, SiteFeature};
-use crate::schedule::problem::StrategySpec;
+use crate::schedule::problem::{PrecedenceKind, StrategySpec};
 use crate::schedule::validate::validate;
 use crate::schedule::{self, Fixed, Plan, Problem, SolutionFile};
 use execute::{Execution, Planned, RobotRun, Started};
@@ -152,6 +152,19 @@ struct TaskRun {
     subtasks_done: usize,
 }
 
+/// Why the safety net (or the scheduler) gave no plan, and the task types
+/// the broken parts of the mission name.
+struct Refusal {
+    message: String,
+    tasks: Vec<String>,
+}
+
+impl From<String> for Refusal {
+    fn from(message: String) -> Refusal {
+        Refusal { message, tasks: Vec::new() }
+    }
+}
+
 /// The sim time of the last thing that moved the mission on.
 const STALL_S: f64 = 60.0;
 
@@ -178,6 +191,8 @@ pub struct Run<'a, 'h> {
     now: f64,
     last_progress: f64,
     requests: std::collections::VecDeque<OperatorRequest>,
+    /// Strategies the operator dropped, by task type and description.
+    dropped: BTreeSet<(String, String)>,
     approver: &'h mut dyn Approver,
     journal: &'h mut dyn FnMut(&Entry),
 }
@@ -206,11 +221,21 @@ impl<'a, 'h> Run<'a, 'h> {
                 queue: Default::default(),
             })
             .collect();
+        let mut check = setup.check;
+        check.set_recurring(
+            setup
+                .dag
+                .graph
+                .node_weights()
+                .filter(|n| n.recurring && n.instance.is_none())
+                .map(|n| n.task.clone())
+                .collect(),
+        );
         Run {
             model: setup.model,
             dag: setup.dag,
             relations: setup.relations,
-            check: setup.check,
+            check,
             generator: setup.generator,
             options: setup.options,
             names: setup.names,
@@ -229,6 +254,7 @@ impl<'a, 'h> Run<'a, 'h> {
             now: 0.0,
             last_progress: 0.0,
             requests: setup.requests.into(),
+            dropped: BTreeSet::new(),
             approver,
             journal,
         }
@@ -254,10 +280,13 @@ impl<'a, 'h> Run<'a, 'h> {
             llm: self.names.llm.clone(),
         });
         let events = self.discover(&[]);
+        for event in &events {
+            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
+        }
         if !events.is_empty() {
             self.respond(events);
         }
-        let mut saved = world.save().ok();
+        let mut saved = None;
         let mut steps = 0u32;
         let mut idle_since: Option<f64> = None;
         let reason = loop {
@@ -287,6 +316,10 @@ impl<'a, 'h> Run<'a, 'h> {
             if let Some(message) = world.maintain() {
                 (self.journal)(&Entry::World { t: self.now, message });
             }
+            // Saved after the commands went out: a restore must not lose them.
+            if self.options.save_every > 0 && steps.is_multiple_of(self.options.save_every) {
+                saved = world.save().ok().or(saved);
+            }
             let observations = match world.step(self.options.step) {
                 Ok(o) => o,
                 Err(error) => match self.recover(world, &saved, error) {
@@ -295,9 +328,6 @@ impl<'a, 'h> Run<'a, 'h> {
                 },
             };
             steps += 1;
-            if self.options.save_every > 0 && steps.is_multiple_of(self.options.save_every) {
-                saved = world.save().ok().or(saved);
-            }
             let mut events = self.absorb(observations);
             events.extend(self.requested());
             if !events.is_empty() {
@@ -356,7 +386,11 @@ impl<'a, 'h> Run<'a, 'h> {
                     if let Some(started) = self.execution.started.remove(&id) {
                         self.free_robot(&started.robot, &id);
                         self.subtask_entry(&started.robot, &id, &started.task, "failed");
-                        events.push(Event { kind: EventKind::SubtaskStatus, what: format!("{id} failed") });
+                        // A robot lost in this step is the event; its subtask goes with it.
+                        if !observations.failures.contains(&started.robot) {
+                            events
+                                .push(Event { kind: EventKind::SubtaskStatus, what: format!("{id} failed") });
+                        }
                     }
                 }
                 SubtaskState::Running => {
@@ -449,41 +483,44 @@ impl<'a, 'h> Run<'a, 'h> {
     fn discover(&mut self, found: &[String]) -> Vec<Event> {
         let mut events = Vec::new();
         for binding in ground::rule_bindings(self.model, &self.site) {
-            if self.seen_bindings.insert((binding.rule, binding.features.clone())) {
-                self.triggers.push(Trigger {
-                    rule: binding.rule,
-                    at: self.now,
-                    tasks: binding.tasks.iter().map(|t| t.name.clone()).collect(),
-                });
+            if !self.seen_bindings.insert((binding.rule, binding.features.clone())) {
+                continue;
             }
+            let mut tasks = Vec::new();
+            for instance in binding.tasks {
+                // A task without a parameter asked for again after its last
+                // instance started (another `report` for a new leak) is a
+                // fresh instance; one not started yet serves both.
+                let latest = self
+                    .tasks
+                    .iter()
+                    .rev()
+                    .find(|t| t.instance.task == instance.task && t.instance.feature.is_none());
+                let again = instance.feature.is_none()
+                    && latest.is_some_and(|t| t.started.is_some() || t.done.is_some());
+                if !again {
+                    tasks.push(instance.name.clone());
+                    continue;
+                }
+                let name = self.fresh_name(&instance.name);
+                let fresh = TaskInstance { name: name.clone(), ..instance };
+                events.push(Event { kind: self.classify(&fresh), what: name.clone() });
+                self.add_task(fresh);
+                tasks.push(name);
+            }
+            self.triggers.push(Trigger { rule: binding.rule, at: self.now, tasks });
         }
         let mut asked_by: BTreeSet<usize> = BTreeSet::new();
         for instance in ground::instances(self.model, &self.site, &self.nominal) {
             if self.tasks.iter().any(|t| t.instance.name == instance.name) {
                 continue;
             }
-            let name = &self.model.tasks[instance.task.0 as usize].name;
-            let kind = if !self.strategies.contains_key(name)
-                && !self.tasks.iter().any(|t| t.instance.task == instance.task)
-            {
-                EventKind::NewTaskType
-            } else if self.prioritised(&instance) {
-                EventKind::NewPriorityInstance
-            } else {
-                EventKind::NewTaskInstance
-            };
+            let kind = self.classify(&instance);
             if let Some(f) = instance.feature {
                 asked_by.insert(f);
             }
             events.push(Event { kind, what: instance.name.clone() });
-            self.tasks.push(TaskRun {
-                instance,
-                started: None,
-                done: None,
-                strategy: None,
-                held: false,
-                subtasks_done: 0,
-            });
+            self.add_task(instance);
         }
         for id in found {
             let index = self.site.features.iter().position(|f| f.id == *id);
@@ -526,27 +563,11 @@ impl<'a, 'h> Run<'a, 'h> {
             if open {
                 continue;
             }
-            let taken = |name: &str| self.tasks.iter().any(|t| t.instance.name == name);
-            let name =
-                (1..).map(|k| if k == 1 { base.clone() } else { format!("{base}#{k}") }).find(|n| !taken(n));
-            let Some(name) = name else { continue };
+            let name = self.fresh_name(&base);
             let instance = TaskInstance { task: request.task, feature, name: name.clone() };
-            let kind = if !self.strategies.contains_key(declared.as_str()) {
-                EventKind::NewTaskType
-            } else if self.prioritised(&instance) {
-                EventKind::NewPriorityInstance
-            } else {
-                EventKind::NewTaskInstance
-            };
-            events.push(Event { kind, what: format!("{name} (the operator asks)") });
-            self.tasks.push(TaskRun {
-                instance,
-                started: None,
-                done: None,
-                strategy: None,
-                held: false,
-                subtasks_done: 0,
-            });
+            events
+                .push(Event { kind: self.classify(&instance), what: format!("{name} (the operator asks)") });
+            self.add_task(instance);
         }
         for event in &events {
             *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
@@ -554,10 +575,43 @@ impl<'a, 'h> Run<'a, 'h> {
         events
     }
 
-    /// Whether a `prioritize` clause ranks this instance.
-    fn prioritised(&self, instance: &TaskInstance) -> bool {
-        let Some(mission) = &self.model.mission else { return false };
-        mission.priorities.iter().any(|p| p.high.task == instance.task || p.low.task == instance.task)
+    /// `base`, or `base#2`, `base#3`, ... when taken.
+    fn fresh_name(&self, base: &str) -> String {
+        let taken = |name: &str| self.tasks.iter().any(|t| t.instance.name == name);
+        let mut k = 1;
+        let mut name = base.to_string();
+        while taken(&name) {
+            k += 1;
+            name = format!("{base}#{k}");
+        }
+        name
+    }
+
+    /// The kind of event a new instance is: a new task type when nothing
+    /// of its type was generated or asked for yet, a priority instance when
+    /// a `prioritize` clause ranks it (its conditions met), else a new
+    /// instance of a known task.
+    fn classify(&self, instance: &TaskInstance) -> EventKind {
+        let name = &self.model.tasks[instance.task.0 as usize].name;
+        if !self.strategies.contains_key(name) && !self.tasks.iter().any(|t| t.instance.task == instance.task)
+        {
+            EventKind::NewTaskType
+        } else if ground::ranked(self.model, &self.site, instance) {
+            EventKind::NewPriorityInstance
+        } else {
+            EventKind::NewTaskInstance
+        }
+    }
+
+    fn add_task(&mut self, instance: TaskInstance) {
+        self.tasks.push(TaskRun {
+            instance,
+            started: None,
+            done: None,
+            strategy: None,
+            held: false,
+            subtasks_done: 0,
+        });
     }
 
     fn finished(&mut self, id: &str) -> Vec<Event> {
@@ -766,8 +820,10 @@ impl<'a, 'h> Run<'a, 'h> {
             }
             summary.push_str(&self.dag.to_text());
             if let Decision::Reject { reason, .. } = self.review(Gate::Comprehend, summary) {
+                // Only what was observed can be a false alarm: the mission's
+                // own goals and the operator's requests stay.
                 for &i in &fresh {
-                    if self.tasks[i].started.is_none() {
+                    if self.tasks[i].started.is_none() && self.tasks[i].instance.feature.is_some() {
                         self.tasks[i].held = true;
                         changes.push(format!(
                             "held by the operator: {} ({reason})",
@@ -783,8 +839,18 @@ impl<'a, 'h> Run<'a, 'h> {
     /// Strategies for every task type in play; the generator skips a type
     /// whose inputs did not change.
     fn generate(&mut self) -> Vec<String> {
+        // In play, and every type generated before: a type with no task now
+        // gets new ones later, and must not keep strategies from before a find.
         let mut types: Vec<TaskId> =
             self.tasks.iter().filter(|t| t.done.is_none() && !t.held).map(|t| t.instance.task).collect();
+        types.extend(
+            self.model
+                .tasks
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| self.strategies.contains_key(&t.name))
+                .map(|(i, _)| TaskId(i as u32)),
+        );
         types.sort();
         types.dedup();
         let mut changes = Vec::new();
@@ -793,7 +859,9 @@ impl<'a, 'h> Run<'a, 'h> {
             rounds += 1;
             let generated = self.generator.generate(&self.site, &types);
             let mut changed = Vec::new();
-            for g in generated {
+            for mut g in generated {
+                // What the operator dropped stays dropped.
+                g.strategies.retain(|s| !self.dropped.contains(&(g.task.clone(), s.description.clone())));
                 if self.strategies.get(&g.task) != Some(&g) {
                     changes.push(format!("strategies of {}: {}", g.task, g.strategies.len()));
                     changed.push(g.task.clone());
@@ -820,6 +888,7 @@ impl<'a, 'h> Run<'a, 'h> {
                             && *strategy <= g.strategies.len()
                         {
                             let gone = g.strategies.remove(strategy - 1);
+                            self.dropped.insert((task.clone(), gone.description.clone()));
                             changes.push(format!(
                                 "dropped by the operator: {task} strategy {strategy} ({})",
                                 gone.description
@@ -839,7 +908,7 @@ impl<'a, 'h> Run<'a, 'h> {
         let mut rounds = 0;
         loop {
             rounds += 1;
-            let record = self.plan_once(warnings)?;
+            let record = self.plan_set_aside(warnings)?;
             let Some((record, installed)) = record else { return Ok(None) };
             if !self.gated(Gate::Schedule) || rounds > 3 {
                 installed(self);
@@ -864,14 +933,50 @@ impl<'a, 'h> Run<'a, 'h> {
         }
     }
 
+    /// A plan the safety net accepts: when it refuses one, the instances not
+    /// yet started of the task types the broken parts name are set aside
+    /// (with a warning) and the rest planned again, so one task no plan can
+    /// fit does not hold up the others.
+    #[allow(clippy::type_complexity)]
+    fn plan_set_aside(
+        &mut self,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<(PlanRecord, Box<dyn FnOnce(&mut Run<'a, 'h>)>)>, String> {
+        let mut aside: BTreeSet<String> = BTreeSet::new();
+        loop {
+            let refusal = match self.plan_once(&aside, warnings) {
+                Ok(plan) => return Ok(plan),
+                Err(refusal) => refusal,
+            };
+            let more: Vec<String> = self
+                .tasks
+                .iter()
+                .filter(|t| t.done.is_none() && t.started.is_none() && !t.held)
+                .filter(|t| !aside.contains(&t.instance.name))
+                .filter(|t| refusal.tasks.contains(&self.model.tasks[t.instance.task.0 as usize].name))
+                .map(|t| t.instance.name.clone())
+                .collect();
+            if more.is_empty() || aside.len() > 64 {
+                return Err(refusal.message);
+            }
+            warnings.push(format!("set aside {}: {}", more.join(", "), refusal.message));
+            aside.extend(more);
+        }
+    }
+
     /// One re-plan through the safety net; the plan and how to install it.
     #[allow(clippy::type_complexity)]
     fn plan_once(
         &mut self,
+        aside: &BTreeSet<String>,
         warnings: &mut Vec<String>,
-    ) -> Result<Option<(PlanRecord, Box<dyn FnOnce(&mut Run<'a, 'h>)>)>, String> {
-        let active: Vec<TaskInstance> =
-            self.tasks.iter().filter(|t| t.done.is_none() && !t.held).map(|t| t.instance.clone()).collect();
+    ) -> Result<Option<(PlanRecord, Box<dyn FnOnce(&mut Run<'a, 'h>)>)>, Refusal> {
+        let active: Vec<TaskInstance> = self
+            .tasks
+            .iter()
+            .filter(|t| t.done.is_none() && !t.held && !aside.contains(&t.instance.name))
+            .map(|t| t.instance.clone())
+            .collect();
         if active.is_empty() {
             self.install_nothing();
             return Ok(None);
@@ -954,7 +1059,7 @@ impl<'a, 'h> Run<'a, 'h> {
         // The safety net: the validator, the present, the mission.
         let report = validate(&replan.instance, &solution);
         if let Some(v) = report.violations.first() {
-            return Err(format!("the plan fails the schedule validator: {v}"));
+            return Err(format!("the plan fails the schedule validator: {v}").into());
         }
         let fixed_ids: BTreeSet<&str> = replan.fixed.iter().map(|f| f.subtask.as_str()).collect();
         for robot in &solution.robots {
@@ -963,7 +1068,8 @@ impl<'a, 'h> Run<'a, 'h> {
                     return Err(format!(
                         "the plan starts `{}` at {:.1} s, in the past",
                         entry.subtask, entry.start
-                    ));
+                    )
+                    .into());
                 }
             }
         }
@@ -994,8 +1100,8 @@ impl<'a, 'h> Run<'a, 'h> {
         let mut unplannable: Vec<String> = self
             .tasks
             .iter()
-            .filter(|t| t.done.is_none() && !t.held && t.started.is_none())
-            .filter(|t| !planned_names.contains(t.instance.name.as_str()))
+            .filter(|t| t.done.is_none() && t.started.is_none())
+            .filter(|t| t.held || !planned_names.contains(t.instance.name.as_str()))
             .map(|t| self.model.tasks[t.instance.task.0 as usize].name.clone())
             .collect();
         unplannable.sort();
@@ -1005,7 +1111,11 @@ impl<'a, 'h> Run<'a, 'h> {
             warnings.push(format!("{line}, waiting on {} (cannot be planned)", unplannable.join(", ")));
         }
         if !broken.is_empty() {
-            return Err(format!("the mission checker refuses the plan: {}", broken.join("; ")));
+            let lines: Vec<&str> = broken.iter().map(|b| b.line.as_str()).collect();
+            return Err(Refusal {
+                message: format!("the mission checker refuses the plan: {}", lines.join("; ")),
+                tasks: broken.into_iter().flat_map(|b| b.tasks).collect(),
+            });
         }
         // Accepted: what each robot will do, with what it waits for.
         let mut planned = BTreeMap::new();
@@ -1033,7 +1143,14 @@ impl<'a, 'h> Run<'a, 'h> {
                     .instance
                     .task_precedences
                     .iter()
-                    .filter(|p| p.after == t)
+                    .filter(|p| p.after == t && p.kind == PrecedenceKind::StartStart)
+                    .map(|p| replan.instance.tasks[p.before].id.clone())
+                    .collect();
+                let mut ends_first: Vec<String> = replan
+                    .instance
+                    .task_precedences
+                    .iter()
+                    .filter(|p| p.after == t && p.kind == PrecedenceKind::EndStart)
                     .map(|p| replan.instance.tasks[p.before].id.clone())
                     .collect();
                 let own = planned_start.get(task_id).copied().unwrap_or(start);
@@ -1053,7 +1170,9 @@ impl<'a, 'h> Run<'a, 'h> {
                     .map(|p| &replan.instance.tasks[p].id)
                     .filter(|p| planned_start.get(*p).is_some_and(|s| *s < own))
                     .cloned()
-                    .collect();
+                    .collect::<Vec<String>>();
+                ends_first.extend(wait_done);
+                let excluded = self.excluded_partners(task_id);
                 planned.insert(
                     sub.id.clone(),
                     Planned {
@@ -1062,7 +1181,8 @@ impl<'a, 'h> Run<'a, 'h> {
                         after: sub.after.iter().map(|&a| problem.subtasks[a].id.clone()).collect(),
                         spec,
                         wait_started,
-                        wait_done,
+                        wait_done: ends_first,
+                        excluded,
                         planned_start: start,
                     },
                 );
@@ -1112,6 +1232,33 @@ impl<'a, 'h> Run<'a, 'h> {
             run.last_progress = run.now;
         };
         Ok(Some((record, Box::new(install))))
+    }
+
+    /// The instances of the task types that must never run at the same time
+    /// as this one's (`never together`, exclusions of the task DAG).
+    fn excluded_partners(&self, task: &str) -> Vec<String> {
+        let Some(own) = self.tasks.iter().find(|t| t.instance.name == task) else { return Vec::new() };
+        let own_type = &self.model.tasks[own.instance.task.0 as usize].name;
+        let partner_types: BTreeSet<&str> = self
+            .relations
+            .iter()
+            .filter(|r| r.kind == "exclusion")
+            .filter_map(|r| {
+                if r.from == *own_type {
+                    Some(r.to.as_str())
+                } else if r.to == *own_type {
+                    Some(r.from.as_str())
+                } else {
+                    None
+                }
+            })
+            .collect();
+        self.tasks
+            .iter()
+            .filter(|t| t.instance.name != task)
+            .filter(|t| partner_types.contains(self.model.tasks[t.instance.task.0 as usize].name.as_str()))
+            .map(|t| t.instance.name.clone())
+            .collect()
     }
 
     fn install_nothing(&mut self) {
@@ -1245,15 +1392,28 @@ impl<'a, 'h> Run<'a, 'h> {
             .filter(|t| !t.tasks.iter().any(|n| held.contains(n.as_str())))
             .cloned()
             .collect();
-        metrics.violations = self
-            .check
-            .check(&windows, &triggers)
-            .into_iter()
-            .map(|v| v.replace("the plan", "the run"))
-            .collect();
+        // A rule observed after its tasks had started could not order them:
+        // said, not held against the run.
+        let (broken, late) = self.check.check_excusing(&windows, &triggers, &[]);
+        metrics.violations = broken.into_iter().map(|b| b.line.replace("the plan", "the run")).collect();
+        metrics.notes = late.into_iter().map(|v| v.replace("the plan", "the run")).collect();
         for t in &known {
             if t.done.is_none() {
                 metrics.violations.push(format!("{} was not completed", t.instance.name));
+            }
+        }
+        // Windows that must not overlap, on what really ran.
+        for (i, a) in known.iter().enumerate() {
+            let (Some(a_start), Some(a_end)) = (a.started, a.done) else { continue };
+            let partners = self.excluded_partners(&a.instance.name);
+            for b in known.iter().skip(i + 1).filter(|b| partners.contains(&b.instance.name)) {
+                let (Some(b_start), b_end) = (b.started, b.done.unwrap_or(self.now)) else { continue };
+                if a_start < b_end - 1e-9 && b_start < a_end - 1e-9 {
+                    metrics.violations.push(format!(
+                        "{} ({a_start:.0}-{a_end:.0} s) and {} ({b_start:.0}-{b_end:.0} s) ran at the same time",
+                        a.instance.name, b.instance.name
+                    ));
+                }
             }
         }
         // SPL against the declared strategies (the rules provider's).
@@ -1274,6 +1434,7 @@ impl<'a, 'h> Run<'a, 'h> {
         }
         metrics.spl = if known.is_empty() { 0.0 } else { spl / known.len() as f64 };
         metrics.success = !known.is_empty() && metrics.violations.is_empty();
+        metrics.ended = reason.clone();
         (self.journal)(&Entry::End { t: self.now, reason, metrics: metrics.clone() });
         metrics
     }

@@ -17,7 +17,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use super::execute::Execution;
 use super::verify::Edit;
 use crate::ground::Grounding;
-use crate::schedule::problem::{Instance, StrategySpec, SubtaskSpec};
+use crate::schedule::problem::{Instance, PrecedenceKind, PrecedenceSpec, StrategySpec, SubtaskSpec};
 
 /// A subtask fixed in the re-plan: it is running.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,7 +88,29 @@ pub fn build(
         index += 1;
         keep[index - 1]
     });
-    instance.task_exclusions.retain(|&[a, b]| !(started(a) && started(b)));
+    // An exclusion with a task under way orders the other after its end;
+    // two under way already overlap, and nothing can be done about it.
+    let mut exclusions = Vec::new();
+    for &[a, b] in &instance.task_exclusions {
+        match (started(a), started(b)) {
+            (false, false) => exclusions.push([a, b]),
+            (true, true) => warnings.push(format!(
+                "{} and {} exclude each other but are both under way",
+                instance.tasks[a].id, instance.tasks[b].id
+            )),
+            (true, false) => instance.task_precedences.push(PrecedenceSpec {
+                before: a,
+                after: b,
+                kind: PrecedenceKind::EndStart,
+            }),
+            (false, true) => instance.task_precedences.push(PrecedenceSpec {
+                before: b,
+                after: a,
+                kind: PrecedenceKind::EndStart,
+            }),
+        }
+    }
+    instance.task_exclusions = exclusions;
     for edit in edits {
         match edit {
             Edit::Pin { task, strategy } => {
@@ -112,8 +134,9 @@ pub fn build(
                     .filter(|t| t.id == *task)
                     .flat_map(|t| t.strategies.iter().flat_map(|s| s.subtasks.iter().map(|x| x.id.clone())))
                     .collect();
-                for id in ids {
-                    restrict(&mut instance, &id, &|r: &str| r != robot);
+                // A running subtask stays where it is.
+                for id in ids.iter().filter(|id| !fixed.iter().any(|f: &FixedRun| f.subtask == **id)) {
+                    restrict(&mut instance, id, &|r: &str| r != robot);
                 }
             }
             Edit::Drop { .. } => {}

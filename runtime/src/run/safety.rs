@@ -42,33 +42,54 @@ pub struct Trigger {
 pub struct MissionCheck {
     checker: TraceChecker,
     observations: Vec<Vec<String>>,
-    /// Task propositions the checker knows.
+    /// Propositions the checker knows.
     known: std::collections::BTreeSet<String>,
+    /// The task propositions among them.
+    tasks: std::collections::BTreeSet<String>,
+    /// Task types the nominal goals ask for round after round (`always
+    /// eventually`): after the plan's last step they go on being done.
+    recurring: Vec<String>,
 }
 
 impl MissionCheck {
     pub fn new(checker: TraceChecker, mission: &MissionLtl) -> MissionCheck {
         let observations =
             mission.rules.iter().map(|rule| props_of(checker.ltl(), rule.observation)).collect();
-        let known = checker.ltl().prop_names().iter().cloned().collect();
-        MissionCheck { checker, observations, known }
+        let known: std::collections::BTreeSet<String> = checker.ltl().prop_names().iter().cloned().collect();
+        let tasks = mission
+            .propositions
+            .iter()
+            .filter(|p| matches!(p.kind, dexter_compiler::ltl::lower::PropKind::Task(_)))
+            .map(|p| p.name.clone())
+            .collect();
+        MissionCheck { checker, observations, known, tasks, recurring: Vec::new() }
+    }
+
+    /// The task types under `always eventually`, read as done again each
+    /// round after a plan (as R-posets read them).
+    pub fn set_recurring(&mut self, tasks: Vec<String>) {
+        self.recurring = tasks.into_iter().filter(|t| self.known.contains(t)).collect();
     }
 
     /// Every part of the mission the trace breaks, worded for a person;
     /// empty when the trace satisfies the mission.
     pub fn check(&self, windows: &[TaskWindow], triggers: &[Trigger]) -> Vec<String> {
-        self.check_excusing(windows, triggers, &[]).0
+        let (broken, set_apart) = self.check_excusing(windows, triggers, &[]);
+        broken.into_iter().map(|b| b.line).chain(set_apart).collect()
     }
 
-    /// [`MissionCheck::check`], with the parts that name a task type of
-    /// `excused` (tasks that cannot be planned at all: no plan could keep
-    /// those parts) set apart in the second list.
+    /// [`MissionCheck::check`], with what no plan could keep set apart in the
+    /// second list: parts that name a task type of `excused` (tasks that
+    /// cannot be planned at all), and a rule binding observed after some of
+    /// its own tasks had started (its order came too late for them). A
+    /// binding's task that started before the binding was observed counts
+    /// as starting when it was.
     pub fn check_excusing(
         &self,
         windows: &[TaskWindow],
         triggers: &[Trigger],
         excused: &[String],
-    ) -> (Vec<String>, Vec<String>) {
+    ) -> (Vec<Broken>, Vec<String>) {
         let mut broken = Vec::new();
         let mut set_apart = Vec::new();
         let everything: Vec<(f64, String)> = windows
@@ -76,45 +97,74 @@ impl MissionCheck {
             .filter(|w| self.known.contains(&w.task))
             .map(|w| (w.start, w.task.clone()))
             .collect();
-        let mut report = |trace: Trace, keep: &dyn Fn(&Part) -> bool, about: &str| {
+        let mut report = |trace: Trace, keep: &dyn Fn(&Part) -> bool, about: &str, late: bool| {
             let violations = match self.checker.check_parts(&trace, keep) {
                 Ok(violations) => violations,
-                Err(e) => return broken.push(format!("{about}: the trace cannot be read ({e:?})")),
+                Err(e) => {
+                    return broken.push(Broken {
+                        line: format!("{about}: the trace cannot be read ({e:?})"),
+                        tasks: Vec::new(),
+                    });
+                }
             };
             for v in violations {
                 let line = format!("{about} breaks `{}`", v.formula);
-                let names_excused = v
+                let tasks: Vec<String> = v
                     .formula
                     .split(|c: char| !(c.is_alphanumeric() || c == '_'))
-                    .any(|word| excused.iter().any(|e| e == word));
-                if names_excused {
+                    .filter(|word| self.tasks.contains(*word))
+                    .map(str::to_string)
+                    .collect();
+                if late {
+                    set_apart.push(format!("{line} (observed after its tasks had started)"));
+                } else if tasks.iter().any(|t| excused.contains(t)) {
                     set_apart.push(line);
                 } else {
-                    broken.push(line);
+                    broken.push(Broken { line, tasks });
                 }
             }
         };
-        report(steps(everything), &|p| matches!(p, Part::Goal(_)), "the plan");
+        let mut goals = steps(everything);
+        if !self.recurring.is_empty() {
+            goals.cycle = vec![self.recurring.clone()];
+        }
+        report(goals, &|p| matches!(p, Part::Goal(_)), "the plan", false);
         for trigger in triggers {
+            let mut late = false;
             let mut events: Vec<(f64, String)> = windows
                 .iter()
                 .filter(|w| self.known.contains(&w.task))
                 .filter(|w| w.name == w.task || trigger.tasks.contains(&w.name))
-                .map(|w| (w.start, w.task.clone()))
+                .map(|w| {
+                    let own = trigger.tasks.contains(&w.name);
+                    if own && w.start < trigger.at - 1e-9 {
+                        late = true;
+                        (trigger.at, w.task.clone())
+                    } else {
+                        (w.start, w.task.clone())
+                    }
+                })
                 .collect();
             for prop in self.observations.get(trigger.rule).into_iter().flatten() {
                 events.push((trigger.at, prop.clone()));
             }
             let rule = trigger.rule;
             let about = format!("the plan for {}", trigger.tasks.join(", "));
-            report(steps(events), &|p| matches!(p, Part::Rule(r, _) if *r == rule), &about);
+            report(steps(events), &|p| matches!(p, Part::Rule(r, _) if *r == rule), &about, late);
         }
-        for list in [&mut broken, &mut set_apart] {
-            list.sort();
-            list.dedup();
-        }
+        broken.sort_by(|a, b| a.line.cmp(&b.line));
+        broken.dedup_by(|a, b| a.line == b.line);
+        set_apart.sort();
+        set_apart.dedup();
         (broken, set_apart)
     }
+}
+
+/// A part of the mission a plan breaks, and the task types it names.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Broken {
+    pub line: String,
+    pub tasks: Vec<String>,
 }
 
 /// Events at (nearly) one time make one step; nothing happens after the last.

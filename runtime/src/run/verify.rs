@@ -104,11 +104,7 @@ impl Decision {
                 }
             });
         }
-        let reason = if reasons.is_empty() {
-            edits.iter().map(Edit::to_string).collect::<Vec<_>>().join("; ")
-        } else {
-            reasons.join("; ")
-        };
+        let reason = reasons.join("; ");
         Ok(Decision::Reject { reason, edits })
     }
 }

@@ -566,7 +566,9 @@ impl Problem {
                 return Err(F(format!("subtask index {} is out of range", f.subtask)));
             };
             if f.robot >= self.robots.len() || !sub.capable.contains(&f.robot) {
-                return Err(F(format!("subtask `{}` cannot be done by robot {}", sub.id, f.robot)));
+                let robot =
+                    self.robots.get(f.robot).map_or(format!("{}", f.robot), |r| format!("`{}`", r.id));
+                return Err(F(format!("subtask `{}` cannot be done by robot {robot}", sub.id)));
             }
             if !f.start.is_finite() || f.start < 0.0 || f.start > now {
                 return Err(F(format!("subtask `{}` starts at {}, not in [0, now]", sub.id, f.start)));
