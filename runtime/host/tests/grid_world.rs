@@ -271,3 +271,221 @@ fn the_shipped_scenario_i_loads_and_runs_its_timeline() {
     assert_eq!(when("sand_heap_a"), Some(60.0));
     assert_eq!(failures, [(100.0, "firefighting_ugv_2".to_string())]);
 }
+
+// ------------------------------------------------------------ the shipped scenarios
+
+fn missions() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../missions")
+}
+
+/// Each scenario file beside the mission it is the ground truth of.
+const SCENARIOS: [(&str, &str); 5] = [
+    ("scenarios/industrial_I.json", "industrial_emergency.dx"),
+    ("scenarios/arctic_II.json", "arctic_protection.dx"),
+    ("trials/mono.json", "trials/mono.dx"),
+    ("trials/dual.json", "trials/dual.dx"),
+    ("trials/compound.json", "trials/compound.dx"),
+];
+
+/// The lines of a `.dx` file and of everything it imports, comments and
+/// strings removed, imports first.
+fn dx_lines(path: &std::path::Path, out: &mut Vec<String>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    for line in text.lines() {
+        let code = line.split("//").next().unwrap();
+        // Outside strings: the even pieces between quotes.
+        let code: String = code.split('"').step_by(2).collect::<Vec<_>>().join("\"\"");
+        if let Some(import) = line.strip_prefix("import \"").and_then(|l| l.split('"').next()) {
+            dx_lines(&path.parent().unwrap().join(import), out);
+        }
+        out.push(code.trim_end().to_string());
+    }
+}
+
+/// What a scenario must agree with in its mission, read from the `.dx`
+/// text (this crate does not depend on the compiler): the robots as the
+/// runtime names them (`<type>_<n>`, in the order of the fleet's `robot`
+/// items and their `starts at`), each with its start, speed and motion;
+/// the skills the strategies use; the ids of the world's known features
+/// (`<kind>_<n>`).
+struct Declared {
+    robots: Vec<(String, String, [f64; 2], f64, bool)>,
+    skills: std::collections::BTreeSet<String>,
+    known: std::collections::BTreeSet<String>,
+}
+
+fn declared(mission: &std::path::Path) -> Declared {
+    let mut lines = Vec::new();
+    dx_lines(mission, &mut lines);
+    let numbers = |text: &str| -> Vec<f64> {
+        text.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+            .filter(|t| !t.is_empty())
+            .map(|t| t.parse().unwrap())
+            .collect()
+    };
+    let mut robots = Vec::new();
+    let mut skills = std::collections::BTreeSet::new();
+    let mut known = std::collections::BTreeSet::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let words: Vec<&str> = lines[i].split_whitespace().collect();
+        // The body of a top-level item: up to the `}` in the first column.
+        let end = (i..lines.len()).find(|&j| lines[j].starts_with('}')).unwrap_or(i);
+        match words.first() {
+            Some(&"robot") => {
+                // The rest of the line that starts with `key`.
+                let after = |key: &str| -> String {
+                    let line = lines[i..=end].iter().find_map(|l| l.trim_start().strip_prefix(key));
+                    line.unwrap_or_else(|| panic!("robot {}: no `{key}`", words[1])).to_string()
+                };
+                let count = after("count").trim().parse::<usize>().unwrap();
+                let flies = lines[i..=end].iter().any(|l| l.trim_start().starts_with("flies at"));
+                let speed = numbers(&after(if flies { "flies at" } else { "drives at" }))[0];
+                let mut starts: Vec<[f64; 2]> =
+                    numbers(&after("starts at")).chunks(2).map(|p| [p[0], p[1]]).collect();
+                if starts.len() == 1 {
+                    starts = vec![starts[0]; count];
+                }
+                assert_eq!(starts.len(), count, "robot {}: one start, or one per robot", words[1]);
+                for (n, start) in starts.into_iter().enumerate() {
+                    robots.push((
+                        format!("{}_{}", words[1], n + 1),
+                        words[1].to_string(),
+                        start,
+                        speed,
+                        flies,
+                    ));
+                }
+            }
+            Some(&"world") => {
+                let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+                for line in &lines[i..=end] {
+                    if let [kind, "at", ..] = line.split_whitespace().collect::<Vec<_>>()[..] {
+                        let n = count.entry(kind).or_default();
+                        *n += 1;
+                        known.insert(format!("{kind}_{n}"));
+                    }
+                }
+            }
+            Some(&"strategy") => {
+                for line in &lines[i..=end] {
+                    let words: Vec<&str> = line.split_whitespace().collect();
+                    if let Some(k) = words.iter().position(|w| *w == "does") {
+                        skills.insert(words[k + 1].to_string());
+                    }
+                }
+            }
+            _ => {}
+        }
+        i = if words.first().is_some_and(|w| ["robot", "world", "strategy"].contains(w)) {
+            end + 1
+        } else {
+            i + 1
+        };
+    }
+    Declared { robots, skills, known }
+}
+
+#[test]
+fn each_shipped_scenario_matches_its_missions_fleet_and_runs_its_whole_timeline() {
+    let host = Host::new(None).unwrap();
+    for (file, mission) in SCENARIOS {
+        let text = std::fs::read_to_string(missions().join(file)).unwrap();
+        let scenario: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let declared = declared(&missions().join(mission));
+
+        // The robots the runtime will command, where and as fast as the fleet says.
+        let robots: Vec<(String, String, [f64; 2], f64, bool)> = scenario["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                let p = &r["position"];
+                (
+                    r["name"].as_str().unwrap().to_string(),
+                    r["type"].as_str().unwrap().to_string(),
+                    [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()],
+                    r["speed"].as_f64().unwrap(),
+                    r["flies"].as_bool().unwrap_or(false),
+                )
+            })
+            .collect();
+        assert_eq!(robots, declared.robots, "{file}: the robots of {mission}'s fleet");
+        // No hazard takes the id of a known feature.
+        let features: Vec<&serde_json::Value> = scenario["features"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .chain(scenario["timeline"].as_array().unwrap().iter().filter_map(|e| e.get("feature")))
+            .collect();
+        for f in &features {
+            let id = f["id"].as_str().unwrap();
+            assert!(!declared.known.contains(id), "{file}: `{id}` is the id of a feature {mission} knows");
+        }
+
+        let mut sim = simulator(&host);
+        sim.load_scenario(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
+        // Every skill the strategies use runs, by its name as the runtime
+        // sends it (`skill:subtask`).
+        let first = &declared.robots[0].0;
+        assert!(!declared.skills.is_empty(), "{mission} has strategies");
+        for skill in &declared.skills {
+            sim.apply(&[start(first, &format!("{skill}:check"))]).unwrap_or_else(|e| panic!("{file}: {e}"));
+        }
+        sim.apply(&[RobotCommand { robot: first.clone(), kind: CommandKind::Stop }]).unwrap();
+
+        // To the end of the timeline: every announced feature at its time
+        // and by whom it says, every failure; nothing hidden is seen while
+        // the fleet stays at its starts.
+        let timeline = scenario["timeline"].as_array().unwrap();
+        let last = timeline.iter().map(|e| e["at_s"].as_f64().unwrap()).fold(0.0, f64::max);
+        let dt = if last > 1_000.0 { 5.0 } else { 1.0 };
+        let mut detections = BTreeMap::new();
+        let mut failures = Vec::new();
+        let mut time = 0.0;
+        while time < last + dt {
+            let seen = sim.step(dt).unwrap_or_else(|e| panic!("{file}: {e}"));
+            assert_eq!(seen.poses.len(), robots.len(), "{file}");
+            time = seen.time_s;
+            for d in seen.detections {
+                assert!(
+                    detections.insert(d.id.clone(), (time, d.by_robot)).is_none(),
+                    "{file}: {} twice",
+                    d.id
+                );
+            }
+            failures.extend(seen.failures.into_iter().map(|f| (time, f)));
+        }
+        let mut expected_failures = Vec::new();
+        for event in timeline {
+            let at = event["at_s"].as_f64().unwrap();
+            // Seen in the step that reaches the event's time.
+            let in_step = |t: f64| (at..at + dt).contains(&t);
+            match event["event"].as_str().unwrap() {
+                "feature" => {
+                    let id = event["feature"]["id"].as_str().unwrap();
+                    match event["seen_by"].as_str() {
+                        Some(by) => {
+                            let (t, who) = &detections[id];
+                            assert!(
+                                in_step(*t) && who == by,
+                                "{file}: {id} seen at {t} s by {who}, not at {at} s by {by}"
+                            );
+                        }
+                        None => assert!(!detections.contains_key(id), "{file}: {id} is hidden"),
+                    }
+                }
+                "failure" => expected_failures.push((at, event["robot"].as_str().unwrap().to_string())),
+                _ => {}
+            }
+        }
+        for f in scenario["features"].as_array().into_iter().flatten() {
+            let id = f["id"].as_str().unwrap();
+            assert!(!detections.contains_key(id), "{file}: {id} is hidden, the fleet never moved");
+        }
+        assert_eq!(failures.len(), expected_failures.len(), "{file}: {failures:?}");
+        for ((t, robot), (at, expected)) in failures.iter().zip(&expected_failures) {
+            assert!((*at..at + dt).contains(t) && robot == expected, "{file}: {robot} failed at {t} s");
+        }
+    }
+}
