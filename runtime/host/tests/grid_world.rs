@@ -392,6 +392,10 @@ fn each_shipped_scenario_matches_its_missions_fleet_and_runs_its_whole_timeline(
     for (file, mission) in SCENARIOS {
         let text = std::fs::read_to_string(missions().join(file)).unwrap();
         let scenario: serde_json::Value = serde_json::from_str(&text).unwrap();
+        // `dexterc run MISSION` finds its scenario by this field.
+        let named = scenario["mission"].as_str().unwrap_or_else(|| panic!("{file}: no `mission`"));
+        let named = missions().join(file).parent().unwrap().join(named);
+        assert_eq!(named.canonicalize().unwrap(), missions().join(mission).canonicalize().unwrap(), "{file}");
         let declared = declared(&missions().join(mission));
 
         // The robots the runtime will command, where and as fast as the fleet says.
