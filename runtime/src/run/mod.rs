@@ -193,6 +193,8 @@ pub struct Run<'a, 'h> {
     requests: std::collections::VecDeque<OperatorRequest>,
     /// Strategies the operator dropped, by task type and description.
     dropped: BTreeSet<(String, String)>,
+    /// Parts of the mission already reported as set apart.
+    said: BTreeSet<String>,
     approver: &'h mut dyn Approver,
     journal: &'h mut dyn FnMut(&Entry),
 }
@@ -255,6 +257,7 @@ impl<'a, 'h> Run<'a, 'h> {
             last_progress: 0.0,
             requests: setup.requests.into(),
             dropped: BTreeSet::new(),
+            said: BTreeSet::new(),
             approver,
             journal,
         }
@@ -1046,6 +1049,7 @@ impl<'a, 'h> Run<'a, 'h> {
             time_limit: if self.options.greedy { Duration::ZERO } else { self.options.plan_time },
             seed: self.options.seed,
             warm_start: if self.options.greedy { None } else { self.current.clone() },
+            patience: Some(self.options.plan_time / 4),
             ..schedule::Options::default()
         };
         let outcome = schedule::solve(&problem, &options, |_| {}).map_err(|e| format!("no plan: {e}"))?;
@@ -1108,7 +1112,10 @@ impl<'a, 'h> Run<'a, 'h> {
         unplannable.dedup();
         let (broken, excused) = self.check.check_excusing(&windows, &triggers, &unplannable);
         for line in excused {
-            warnings.push(format!("{line}, waiting on {} (cannot be planned)", unplannable.join(", ")));
+            // Said once: the same part set apart again is no news.
+            if self.said.insert(line.clone()) {
+                warnings.push(line);
+            }
         }
         if !broken.is_empty() {
             let lines: Vec<&str> = broken.iter().map(|b| b.line.as_str()).collect();

@@ -28,6 +28,10 @@ pub struct Options {
     pub warm_start: Option<(Problem, Plan)>,
     /// Stop as soon as a plan this good is found.
     pub target: Option<f64>,
+    /// Stop once the best plan has not improved for this long (re-plans
+    /// in a running mission: a good plan now beats a slightly better one
+    /// later).
+    pub patience: Option<Duration>,
     /// Most branch-and-bound nodes kept open at once; the solver lowers it
     /// further so that the open nodes take about 256 MiB at most.
     pub max_open_nodes: usize,
@@ -40,6 +44,7 @@ impl Default for Options {
             seed: 0,
             warm_start: None,
             target: None,
+            patience: None,
             max_open_nodes: 400_000,
         }
     }
@@ -148,6 +153,7 @@ struct Solver<'a, F: FnMut(&Progress)> {
 impl<F: FnMut(&Progress)> Solver<'_, F> {
     fn out_of_time(&self) -> bool {
         Instant::now() >= self.deadline
+            || self.options.patience.is_some_and(|p| self.started.elapsed() >= self.found_after + p)
     }
 
     fn best_makespan(&self) -> f64 {
