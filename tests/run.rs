@@ -438,3 +438,45 @@ fn bad_input_is_reported_without_a_run() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("no scenario for"), "{}", text(&out.stderr));
 }
+
+#[test]
+fn scenario_ii_and_the_start_of_a_long_trial() {
+    let dir = scratch("arctic");
+    let metrics_path = dir.join("metrics.json");
+    let read =
+        || -> Value { serde_json::from_str(&std::fs::read_to_string(&metrics_path).unwrap()).unwrap() };
+    let out = dexterc(&[
+        "run",
+        "missions/arctic_protection.dx",
+        "--seed",
+        "3",
+        "--metrics",
+        metrics_path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let m = read();
+    assert_eq!(m["success"], true, "{m:#}");
+    assert!(m["tasks_completed"].as_u64().unwrap() >= 15, "{m:#}");
+    for kind in
+        ["new feature type", "new feature instance", "delay over", "robot failure", "new priority instance"]
+    {
+        assert!(m["events"][kind].as_u64().unwrap_or(0) >= 1, "no `{kind}` in scenario II: {m:#}");
+    }
+    // The mono trial's first 1 500 s: tasks keep coming and getting done;
+    // at the cut only the ones under way are left.
+    let out = dexterc(&[
+        "run",
+        "missions/trials/mono.dx",
+        "--until",
+        "1500",
+        "--metrics",
+        metrics_path.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let m = read();
+    let (done, known) = (m["tasks_completed"].as_u64().unwrap(), m["tasks_known"].as_u64().unwrap());
+    assert!(done >= 20 && known - done <= 8, "{done} of {known} done by 1 500 s");
+    let violations = m["violations"].as_array().unwrap();
+    assert!(violations.iter().all(|v| v.as_str().unwrap().ends_with("was not completed")), "{violations:?}");
+    assert_eq!(m["sim_time_s"], 1500.0);
+}

@@ -286,7 +286,7 @@ fn a_refused_command_is_logged_and_the_rest_carries_on() {
     assert_eq!(undone, ["explore was not completed", "report was not completed"], "{:?}", metrics.violations);
     assert_eq!(metrics.tasks_completed, metrics.tasks_known - 2);
     let excused = log.iter().any(|e| {
-        matches!(e, Entry::Events { warnings, .. } if warnings.iter().any(|w| w.contains("waiting on") && w.contains("report")))
+        matches!(e, Entry::Events { warnings, .. } if warnings.iter().any(|w| w.contains("waits on report")))
     });
     assert!(excused, "the plan without `report` goes out, with a warning");
 }

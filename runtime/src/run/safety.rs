@@ -118,8 +118,12 @@ impl MissionCheck {
                 if late {
                     set_apart.push(format!("{line} (observed after its tasks had started)"));
                 } else if tasks.iter().any(|t| excused.contains(t)) {
-                    let waits: Vec<&str> = tasks.iter().filter(|t| excused.contains(t)).map(String::as_str).collect();
-                    set_apart.push(format!("{line} (it waits on {}, which cannot be planned now)", waits.join(", ")));
+                    let waits: Vec<&str> =
+                        tasks.iter().filter(|t| excused.contains(t)).map(String::as_str).collect();
+                    set_apart.push(format!(
+                        "{line} (it waits on {}, which cannot be planned now)",
+                        waits.join(", ")
+                    ));
                 } else {
                     broken.push(Broken { line, tasks });
                 }
