@@ -198,7 +198,7 @@ fn bad_input_is_a_clear_message_and_no_panic() {
         (&["plan", INDUSTRIAL, "--scene", "missing.json"], 2, "cannot read `missing.json`"),
         (&["plan", INDUSTRIAL, "--scene", "Cargo.toml"], 2, "not a scene"),
         (&["plan", INDUSTRIAL, "--scene", scene], 2, "unknown robot type `fire_truck`"),
-        (&["plan", INDUSTRIAL, "--llm", "gpt"], 2, "expected `rules`, `replay:CASSETTE.json`"),
+        (&["plan", INDUSTRIAL, "--llm", "gpt"], 2, "expected `rules`, `declared`, `replay:CASSETTE.json`"),
         (&["plan", INDUSTRIAL, "--llm", "replay:missing.json"], 2, "cannot read missing.json"),
         (&["plan", INDUSTRIAL, "--llm", "missing.wasm"], 2, "plugin `missing` cannot be read"),
         (&["plan", INDUSTRIAL, "--format", "dot"], 2, "`--emit plan` prints as text or json"),

@@ -472,11 +472,53 @@ fn scenario_ii_and_the_start_of_a_long_trial() {
         "--metrics",
         metrics_path.to_str().unwrap(),
     ]);
-    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    // 0 when nothing was under way at the cut, 1 otherwise.
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", text(&out.stderr));
     let m = read();
     let (done, known) = (m["tasks_completed"].as_u64().unwrap(), m["tasks_known"].as_u64().unwrap());
     assert!(done >= 20 && known - done <= 8, "{done} of {known} done by 1 500 s");
     let violations = m["violations"].as_array().unwrap();
     assert!(violations.iter().all(|v| v.as_str().unwrap().ends_with("was not completed")), "{violations:?}");
     assert_eq!(m["sim_time_s"], 1500.0);
+}
+
+#[test]
+fn ask_reads_decisions_from_the_terminal_and_stops_when_input_ends() {
+    use std::io::Write;
+    let dir = scratch("ask");
+    let log = dir.join("run.jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .current_dir(root())
+        .args(["run", INDUSTRIAL, "--approve", "ask", "--log", log.to_str().unwrap()])
+        .env("NO_COLOR", "1")
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first review (the task DAG) gets a typo, then an approval; the
+    // second (the strategies) a drop; then the input ends.
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"aprove\napprove\ndrop explore 2 -- ground vehicles stay south\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("--- comprehend review 1"), "{stderr}");
+    assert!(stderr.contains("expected `approve`"), "the typo is explained: {stderr}");
+    assert!(stderr.contains("no more input"), "{stderr}");
+    let log = entries(&log);
+    let decisions: Vec<(&str, &str)> = log
+        .iter()
+        .filter(|e| e["entry"] == "review")
+        .map(|e| (e["gate"].as_str().unwrap(), e["decision"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        decisions[..2],
+        [("comprehend", "approve"), ("generate", "reject: drop explore 2")],
+        "{decisions:?}"
+    );
+    assert_eq!(log.last().unwrap()["reason"], "interrupted");
 }
