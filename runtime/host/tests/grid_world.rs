@@ -279,12 +279,13 @@ fn missions() -> std::path::PathBuf {
 }
 
 /// Each scenario file beside the mission it is the ground truth of.
-const SCENARIOS: [(&str, &str); 5] = [
+const SCENARIOS: [(&str, &str); 6] = [
     ("scenarios/industrial_I.json", "industrial_emergency.dx"),
     ("scenarios/arctic_II.json", "arctic_protection.dx"),
     ("trials/mono.json", "trials/mono.dx"),
     ("trials/dual.json", "trials/dual.dx"),
     ("trials/compound.json", "trials/compound.dx"),
+    ("trials/scaled.json", "trials/scaled.dx"),
 ];
 
 /// The lines of a `.dx` file and of everything it imports, comments and
