@@ -93,6 +93,8 @@ struct Toy {
     refuse: Option<String>,
     #[serde(skip)]
     lost: bool,
+    /// Robots that fail for good at a time.
+    fail_at: Vec<(f64, String)>,
 }
 
 impl Toy {
@@ -117,6 +119,7 @@ impl Toy {
             steps: 0,
             refuse: None,
             lost: false,
+            fail_at: Vec::new(),
         }
     }
 }
@@ -153,6 +156,24 @@ impl World for Toy {
         }
         self.time += dt;
         let mut seen = Observations { time: self.time, ..Observations::default() };
+        let failing: Vec<String> =
+            self.fail_at.iter().filter(|(t, _)| *t <= self.time).map(|(_, r)| r.clone()).collect();
+        self.fail_at.retain(|(t, _)| *t > self.time);
+        for robot in failing {
+            if let Some(bot) = self.bots.iter_mut().find(|b| b.id == robot) {
+                if let Some((name, _)) = bot.doing.take() {
+                    seen.subtasks.push(SubtaskStatus {
+                        robot: robot.clone(),
+                        name,
+                        state: SubtaskState::Failed,
+                        delay: 0.0,
+                    });
+                }
+                bot.goal = None;
+            }
+            self.bots.retain(|b| b.id != robot);
+            seen.failures.push(robot);
+        }
         for bot in &mut self.bots {
             if let Some(goal) = bot.goal {
                 let (dx, dy) = (goal[0] - bot.at[0], goal[1] - bot.at[1]);
@@ -194,6 +215,7 @@ impl World for Toy {
         let back: Toy = serde_json::from_slice(&saved.data).unwrap();
         self.time = back.time;
         self.bots = back.bots;
+        self.fail_at = back.fail_at;
         self.timeline = back.timeline;
         self.lost = false;
         Ok(())
@@ -278,13 +300,18 @@ fn a_refused_command_is_logged_and_the_rest_carries_on() {
         messages.iter().any(|m| m.contains("refused a command") && m.contains("upload_data")),
         "{messages:?}"
     );
-    // `report` needs that skill, and so does the way `explore` started: they
-    // cannot be done, and the run says so; everything else is done.
+    // `report` needs that skill: it cannot be done, and the run says so.
+    // `explore` started a way that needs it too, and starts over the other
+    // way; everything else is done.
     assert!(!metrics.success);
     let undone: Vec<&String> =
         metrics.violations.iter().filter(|v| v.ends_with("was not completed")).collect();
-    assert_eq!(undone, ["explore was not completed", "report was not completed"], "{:?}", metrics.violations);
-    assert_eq!(metrics.tasks_completed, metrics.tasks_known - 2);
+    assert_eq!(undone, ["report was not completed"], "{:?}", metrics.violations);
+    assert_eq!(metrics.tasks_completed, metrics.tasks_known - 1);
+    let restarted = log.iter().any(|e| {
+        matches!(e, Entry::Events { warnings, .. } if warnings.iter().any(|w| w.starts_with("explore starts over") || w.starts_with("explore cannot be planned")))
+    });
+    assert!(restarted, "explore starts over");
     let excused = log.iter().any(|e| {
         matches!(e, Entry::Events { warnings, .. } if warnings.iter().any(|w| w.contains("waits on report")))
     });
@@ -341,4 +368,23 @@ fn findings_after_their_response_started_do_not_block_later_plans() {
     for task in ["extinguish(fire_y)", "seal_leak(leak_y)", "report#2"] {
         assert!(done(task), "{task} was not done");
     }
+}
+
+#[test]
+fn a_task_that_must_wait_for_an_impossible_one_is_never_started() {
+    let model = model();
+    let mut world = Toy::new(&Site::initial(&model));
+    // Both manipulation drones are lost at once: nobody can scan the tanks,
+    // so `inspect` cannot be done, and power must stay off
+    // (`not restore_power until inspect`).
+    world.fail_at = vec![(1.0, "manipulation_uav_1".into()), (1.0, "manipulation_uav_2".into())];
+    let (metrics, log) = run(&model, &mut world, &mut AutoApprove);
+    assert!(!metrics.success);
+    let started = |task: &str| {
+        log.iter()
+            .any(|e| matches!(e, Entry::Subtask { task: t, state, .. } if t == task && state == "started"))
+    };
+    assert!(!started("restore_power"), "power went on over an uninspected plant");
+    assert!(started("extinguish(fire_x)") && started("rescue(victim_x)"), "the rest goes on");
+    assert!(metrics.violations.iter().any(|v| v == "inspect was not completed"), "{:?}", metrics.violations);
 }

@@ -310,11 +310,17 @@ impl<'a, 'h> Run<'a, 'h> {
             if self.now + 1e-9 >= self.options.until {
                 break format!("the time limit ({} s) was reached", self.options.until);
             }
-            let quiet = self.tasks.iter().all(|t| t.done.is_some() || t.held)
-                && self.execution.robots.iter().all(|r| r.running.is_none());
+            // Nothing running and nothing queued: done, or stuck with what
+            // cannot be planned (reported at the end).
+            let quiet = self.execution.robots.iter().all(|r| r.running.is_none() && r.queue.is_empty());
             idle_since = if quiet { idle_since.or(Some(self.now)) } else { None };
             if idle_since.is_some_and(|t| self.now - t >= self.options.idle_stop) {
-                break format!("every task is done and nothing happened for {} s", self.options.idle_stop);
+                let undone = self.tasks.iter().filter(|t| t.done.is_none() && !t.held).count();
+                break if undone == 0 {
+                    format!("every task is done and nothing happened for {} s", self.options.idle_stop)
+                } else {
+                    format!("nothing could be done for {} s, {undone} tasks left", self.options.idle_stop)
+                };
             }
             if let Some(message) = world.maintain() {
                 (self.journal)(&Entry::World { t: self.now, message });
@@ -502,7 +508,8 @@ impl<'a, 'h> Run<'a, 'h> {
                 let again = instance.feature.is_none()
                     && latest.is_some_and(|t| t.started.is_some() || t.done.is_some());
                 if !again {
-                    tasks.push(instance.name.clone());
+                    // The open instance serves this binding too.
+                    tasks.push(latest.map_or(instance.name.clone(), |t| t.instance.name.clone()));
                     continue;
                 }
                 let name = self.fresh_name(&instance.name);
@@ -562,8 +569,18 @@ impl<'a, 'h> Run<'a, 'h> {
                 Some(f) => format!("{declared}({})", self.site.features[f].id),
                 None => declared.clone(),
             };
-            let open = self.tasks.iter().any(|t| t.instance.name == base && t.done.is_none() && !t.held);
-            if open {
+            // One not started yet serves the request; one under way or done
+            // does not (the operator wants it done again).
+            let waiting = self.tasks.iter().find(|t| {
+                t.instance.task == request.task
+                    && t.instance.feature == feature
+                    && t.done.is_none()
+                    && !t.held
+                    && t.started.is_none()
+            });
+            if let Some(t) = waiting {
+                let message = format!("the operator asks for {base}: {} is planned already", t.instance.name);
+                (self.journal)(&Entry::World { t: self.now, message });
                 continue;
             }
             let name = self.fresh_name(&base);
@@ -989,7 +1006,7 @@ impl<'a, 'h> Run<'a, 'h> {
         for (instance, why) in &grounding.unplanned {
             warnings.push(format!("{} is not planned: {why}", instance.name));
         }
-        let replan = loop {
+        let mut replan = loop {
             let under_way: BTreeMap<String, replan::UnderWay> = self
                 .tasks
                 .iter()
@@ -998,7 +1015,7 @@ impl<'a, 'h> Run<'a, 'h> {
                     t.strategy.as_ref().map(|s| (t.instance.name.clone(), replan::UnderWay { strategy: s }))
                 })
                 .collect();
-            let replan = replan::build(
+            let mut replan = replan::build(
                 &grounding,
                 &under_way,
                 &self.execution,
@@ -1006,20 +1023,23 @@ impl<'a, 'h> Run<'a, 'h> {
                 self.now,
                 self.options.step,
             );
+            // A task under way that no robot left can finish its way starts
+            // over with all its strategies.
+            for (task, why) in replan::prune_unplannable(&mut replan.instance) {
+                if under_way.contains_key(&task) {
+                    replan.restart.push(task);
+                }
+                replan.warnings.push(why);
+            }
             if replan.restart.is_empty() {
                 break replan;
             }
             warnings.extend(replan.warnings.iter().cloned());
             for name in &replan.restart {
-                if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == *name) {
-                    t.strategy = None;
-                    t.started = None;
-                }
+                self.restart(name);
             }
         };
-        warnings.extend(replan.warnings.iter().cloned());
-        let mut replan = replan;
-        warnings.extend(replan::prune_unplannable(&mut replan.instance));
+        warnings.append(&mut replan.warnings);
         replan.fixed.retain(|f| {
             replan
                 .instance
@@ -1110,7 +1130,16 @@ impl<'a, 'h> Run<'a, 'h> {
             .collect();
         unplannable.sort();
         unplannable.dedup();
-        let (broken, excused) = self.check.check_excusing(&windows, &triggers, &unplannable);
+        // The types this plan starts anew (not those already under way).
+        let mut fresh_types: Vec<String> = self
+            .tasks
+            .iter()
+            .filter(|t| t.started.is_none() && planned_names.contains(t.instance.name.as_str()))
+            .map(|t| self.model.tasks[t.instance.task.0 as usize].name.clone())
+            .collect();
+        fresh_types.sort();
+        fresh_types.dedup();
+        let (broken, excused) = self.check.check_excusing(&windows, &triggers, &unplannable, &fresh_types);
         for line in excused {
             // Said once: the same part set apart again is no news.
             if self.said.insert(line.clone()) {
@@ -1268,6 +1297,17 @@ impl<'a, 'h> Run<'a, 'h> {
             .collect()
     }
 
+    /// A task under way starts over: its strategy and finished subtasks
+    /// are forgotten (a running one finishes and counts if the new plan
+    /// has it).
+    fn restart(&mut self, name: &str) {
+        if let Some(t) = self.tasks.iter_mut().find(|t| t.instance.name == name) {
+            t.strategy = None;
+            t.started = None;
+        }
+        self.execution.started.retain(|_, s| s.task != name || s.end.is_none());
+    }
+
     fn install_nothing(&mut self) {
         self.execution.planned.clear();
         for robot in &mut self.execution.robots {
@@ -1401,7 +1441,7 @@ impl<'a, 'h> Run<'a, 'h> {
             .collect();
         // A rule observed after its tasks had started could not order them:
         // said, not held against the run.
-        let (broken, late) = self.check.check_excusing(&windows, &triggers, &[]);
+        let (broken, late) = self.check.check_excusing(&windows, &triggers, &[], &[]);
         metrics.violations = broken.into_iter().map(|b| b.line.replace("the plan", "the run")).collect();
         metrics.notes = late.into_iter().map(|v| v.replace("the plan", "the run")).collect();
         for t in &known {

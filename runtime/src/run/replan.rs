@@ -117,13 +117,18 @@ pub fn build(
                 if let Some(spec) = instance.tasks.iter_mut().find(|t| t.id == *task)
                     && !started_tasks.contains(task)
                 {
-                    if let Some(chosen) = spec.strategies.get(strategy - 1).cloned() {
-                        spec.strategies = vec![chosen];
+                    // Numbered as generated (as `drop` counts), whatever
+                    // groundings each became.
+                    let chosen: Vec<StrategySpec> = spec
+                        .strategies
+                        .iter()
+                        .filter(|s| generated_number(&spec.id, s) == Some(*strategy))
+                        .cloned()
+                        .collect();
+                    if chosen.is_empty() {
+                        warnings.push(format!("pin {task} {strategy}: no such strategy applies now"));
                     } else {
-                        warnings.push(format!(
-                            "pin {task} {strategy}: it has {} strategies",
-                            spec.strategies.len()
-                        ));
+                        spec.strategies = chosen;
                     }
                 }
             }
@@ -158,6 +163,14 @@ pub fn build(
         restrict(&mut instance, &id, &|r: &str| r == robot);
     }
     Replan { instance, fixed, restart, warnings }
+}
+
+/// Which generated strategy (1-based) a grounded one comes from: the number
+/// after the task in its subtasks' ids (`extinguish(fire_a)/2[...]/fetch`).
+fn generated_number(task: &str, strategy: &StrategySpec) -> Option<usize> {
+    let rest = strategy.subtasks.first()?.id.strip_prefix(task)?.strip_prefix('/')?;
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().ok()
 }
 
 /// The strategy without its finished subtasks, and its running ones.
@@ -263,8 +276,8 @@ pub fn world_skill(skill: &str) -> &str {
 /// Drops the strategies no robot left can carry out (a subtask no robot has
 /// the skill for, or a same-robot group no one robot covers), then the tasks
 /// left without any, renumbering the task relations. Says why for each task
-/// dropped: one task that cannot be done does not stop the others.
-pub fn prune_unplannable(instance: &mut Instance) -> Vec<String> {
+/// dropped (by id): one task that cannot be done does not stop the others.
+pub fn prune_unplannable(instance: &mut Instance) -> Vec<(String, String)> {
     let robots = &instance.robots;
     let can = |skills: &[&str]| robots.iter().any(|r| skills.iter().all(|s| r.skills.iter().any(|k| k == s)));
     let mut why = Vec::new();
@@ -292,7 +305,10 @@ pub fn prune_unplannable(instance: &mut Instance) -> Vec<String> {
         if task.strategies.is_empty() {
             missing.sort();
             missing.dedup();
-            why.push(format!("{} cannot be planned: no robot left can do {}", task.id, missing.join(", ")));
+            why.push((
+                task.id.clone(),
+                format!("{} cannot be planned: no robot left can do {}", task.id, missing.join(", ")),
+            ));
         }
         keep.push(!task.strategies.is_empty());
     }

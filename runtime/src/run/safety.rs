@@ -74,14 +74,17 @@ impl MissionCheck {
     /// Every part of the mission the trace breaks, worded for a person;
     /// empty when the trace satisfies the mission.
     pub fn check(&self, windows: &[TaskWindow], triggers: &[Trigger]) -> Vec<String> {
-        let (broken, set_apart) = self.check_excusing(windows, triggers, &[]);
+        let (broken, set_apart) = self.check_excusing(windows, triggers, &[], &[]);
         broken.into_iter().map(|b| b.line).chain(set_apart).collect()
     }
 
     /// [`MissionCheck::check`], with what no plan could keep set apart in the
     /// second list: parts that name a task type of `excused` (tasks that
-    /// cannot be planned at all), and a rule binding observed after some of
-    /// its own tasks had started (its order came too late for them). A
+    /// cannot be planned at all) and none of `planned` (types the plan
+    /// starts anew: a plan that starts `restore_power` is refused while
+    /// `!restore_power U inspect` waits on an `inspect` it cannot plan), and
+    /// a rule binding observed after some of its own tasks had started (its
+    /// order came too late for them). A
     /// binding's task that started before the binding was observed counts
     /// as starting when it was.
     pub fn check_excusing(
@@ -89,6 +92,7 @@ impl MissionCheck {
         windows: &[TaskWindow],
         triggers: &[Trigger],
         excused: &[String],
+        planned: &[String],
     ) -> (Vec<Broken>, Vec<String>) {
         let mut broken = Vec::new();
         let mut set_apart = Vec::new();
@@ -117,7 +121,9 @@ impl MissionCheck {
                     .collect();
                 if late {
                     set_apart.push(format!("{line} (observed after its tasks had started)"));
-                } else if tasks.iter().any(|t| excused.contains(t)) {
+                } else if tasks.iter().any(|t| excused.contains(t))
+                    && !tasks.iter().any(|t| planned.contains(t))
+                {
                     let waits: Vec<&str> =
                         tasks.iter().filter(|t| excused.contains(t)).map(String::as_str).collect();
                     set_apart.push(format!(
