@@ -218,13 +218,7 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
         ..Options::default()
     };
     let outcome = solve(&problem, &options, |_| {}).map_err(|e| (1, format!("no plan: {e}")))?;
-    let solution = SolutionFile::new(
-        &problem,
-        &outcome.plan,
-        outcome.bound,
-        outcome.status,
-        outcome.elapsed.as_secs_f64(),
-    );
+    let solution = outcome.solution_file(&problem);
     eprintln!(
         "plan: {} task instances, makespan {:.3} s, bound {:.3} s, gap {:.2}%, {:?}",
         grounding.tasks.len(),

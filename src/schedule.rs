@@ -88,13 +88,7 @@ pub fn schedule(args: &ScheduleArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let document = SolutionFile::new(
-        &problem,
-        &outcome.plan,
-        outcome.bound,
-        outcome.status,
-        outcome.elapsed.as_secs_f64(),
-    );
+    let document = outcome.solution_file(&problem);
     let text = match serde_json::to_string_pretty(&document) {
         Ok(t) => t + "\n",
         Err(error) => {

@@ -115,6 +115,27 @@ impl Executed {
     }
 }
 
+/// `dexterc run` in the background, its stderr kept.
+fn spawn_run(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .current_dir(root())
+        .args(args)
+        .env("NO_COLOR", "1")
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until the log being written reaches simulated time `t`.
+fn wait_until(log: &Path, t: f64) {
+    let waited = std::time::Instant::now();
+    while !reached(log, t) {
+        assert!(waited.elapsed() < Duration::from_secs(60), "the run did not get going");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// Whether a log being written has an entry at `t` or later.
 fn reached(log: &Path, t: f64) -> bool {
     let text = std::fs::read_to_string(log).unwrap_or_default();
@@ -304,29 +325,19 @@ fn the_simulator_is_swapped_mid_run_and_keeps_its_world() {
     let wasm = dir.join("grid-world.wasm");
     std::fs::write(&wasm, dexter_plugins::GRID_WORLD.wasm).unwrap();
     let log = dir.join("run.jsonl");
-    let child = Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .current_dir(root())
-        .args([
-            "run",
-            INDUSTRIAL,
-            "--sim",
-            wasm.to_str().unwrap(),
-            "--pace",
-            "60",
-            "--log",
-            log.to_str().unwrap(),
-        ])
-        .env("NO_COLOR", "1")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(&[
+        "run",
+        INDUSTRIAL,
+        "--sim",
+        wasm.to_str().unwrap(),
+        "--pace",
+        "60",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
     // Wait until the world has run a while, then put a new build in place:
     // the same simulator with a custom section of its own (a new hash).
-    let waited = std::time::Instant::now();
-    while !reached(&log, 40.0) {
-        assert!(waited.elapsed() < Duration::from_secs(60), "the run did not get going");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_until(&log, 40.0);
     let mut build = dexter_plugins::GRID_WORLD.wasm.to_vec();
     let (name, payload) = (b"dexter-test-build", b"2");
     build.push(0);
@@ -357,27 +368,17 @@ fn the_simulator_is_swapped_mid_run_and_keeps_its_world() {
 fn ctrl_c_ends_the_run_with_the_log_and_metrics_written() {
     let dir = scratch("interrupt");
     let (log, metrics) = (dir.join("run.jsonl"), dir.join("metrics.json"));
-    let child = Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .current_dir(root())
-        .args([
-            "run",
-            INDUSTRIAL,
-            "--pace",
-            "20",
-            "--log",
-            log.to_str().unwrap(),
-            "--metrics",
-            metrics.to_str().unwrap(),
-        ])
-        .env("NO_COLOR", "1")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let waited = std::time::Instant::now();
-    while !reached(&log, 13.0) {
-        assert!(waited.elapsed() < Duration::from_secs(60), "the run did not get going");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let child = spawn_run(&[
+        "run",
+        INDUSTRIAL,
+        "--pace",
+        "20",
+        "--log",
+        log.to_str().unwrap(),
+        "--metrics",
+        metrics.to_str().unwrap(),
+    ]);
+    wait_until(&log, 13.0);
     let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
     let out = child.wait_with_output().unwrap();
@@ -487,14 +488,7 @@ fn ask_reads_decisions_from_the_terminal_and_stops_when_input_ends() {
     use std::io::Write;
     let dir = scratch("ask");
     let log = dir.join("run.jsonl");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dexterc"))
-        .current_dir(root())
-        .args(["run", INDUSTRIAL, "--approve", "ask", "--log", log.to_str().unwrap()])
-        .env("NO_COLOR", "1")
-        .stdin(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_run(&["run", INDUSTRIAL, "--approve", "ask", "--log", log.to_str().unwrap()]);
     // The first review (the task DAG) gets a typo, then an approval; the
     // second (the strategies) a drop; then the input ends.
     child

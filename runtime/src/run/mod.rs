@@ -34,7 +34,7 @@ use crate::ground::{self, TaskInstance};
 use crate::scene::{Site, SiteFeature};
 use crate::schedule::problem::{PrecedenceKind, StrategySpec};
 use crate::schedule::validate::validate;
-use crate::schedule::{self, Fixed, Plan, Problem, SolutionFile};
+use crate::schedule::{self, Fixed, Plan, Problem};
 use execute::{Execution, Planned, RobotRun, Started};
 use journal::{Entry, EventRecord, ModuleRecord, PlanEntry, PlanRecord, RobotPlan};
 use metrics::Metrics;
@@ -1073,13 +1073,7 @@ impl<'a, 'h> Run<'a, 'h> {
             ..schedule::Options::default()
         };
         let outcome = schedule::solve(&problem, &options, |_| {}).map_err(|e| format!("no plan: {e}"))?;
-        let solution = SolutionFile::new(
-            &problem,
-            &outcome.plan,
-            outcome.bound,
-            outcome.status,
-            outcome.elapsed.as_secs_f64(),
-        );
+        let solution = outcome.solution_file(&problem);
         // The safety net: the validator, the present, the mission.
         let report = validate(&replan.instance, &solution);
         if let Some(v) = report.violations.first() {

@@ -80,6 +80,11 @@ pub struct Outcome {
 
 impl Outcome {
     /// Relative gap between makespan and bound.
+    /// The outcome as an `mrta-sched-solution/1` document.
+    pub fn solution_file(&self, problem: &Problem) -> super::SolutionFile {
+        super::SolutionFile::new(problem, &self.plan, self.bound, self.status, self.elapsed.as_secs_f64())
+    }
+
     pub fn gap(&self) -> f64 {
         if self.plan.makespan <= 0.0 {
             0.0
