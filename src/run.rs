@@ -21,7 +21,7 @@ use dexter_runtime::generate::{Config, Generator};
 use dexter_runtime::run::journal::Entry;
 use dexter_runtime::run::metrics::Metrics;
 use dexter_runtime::run::safety::MissionCheck;
-use dexter_runtime::run::verify::{self, Approver, AutoApprove, Decision, Review, Script};
+use dexter_runtime::run::verify::{Approver, AutoApprove, Decision, Review, Script};
 use dexter_runtime::run::world::{
     Command, CommandKind, Detection, Observations, Saved, SubtaskState, SubtaskStatus, World, WorldError,
 };
@@ -309,7 +309,7 @@ impl Approver for Ask {
         let _ = writeln!(
             stderr,
             "\n--- {} review {} at {:.1} s ---\n{}",
-            verify::gate_name(review.gate),
+            review.gate.name(),
             review.occurrence,
             review.time,
             review.summary.trim_end()

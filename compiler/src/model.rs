@@ -266,6 +266,11 @@ impl EventKind {
         (EventKind::RobotFailure, "robot failure"),
     ];
 
+    /// The name as the policy writes it.
+    pub fn name(self) -> &'static str {
+        EventKind::ALL.iter().find(|(x, _)| *x == self).map_or("?", |(_, name)| name)
+    }
+
     /// The paper's table: which modules each event re-runs.
     pub fn default_modules(self) -> Vec<Module> {
         use Module::*;
@@ -295,6 +300,11 @@ impl Module {
         (Module::Generate, "generate"),
         (Module::Reschedule, "reschedule"),
     ];
+
+    /// The name as the policy writes it.
+    pub fn name(self) -> &'static str {
+        Module::ALL.iter().find(|(x, _)| *x == self).map_or("?", |(_, name)| name)
+    }
 }
 
 /// Steps a human verifies before they take effect.
@@ -313,6 +323,11 @@ impl Gate {
         (Gate::Schedule, "schedule"),
         (Gate::Execution, "execution"),
     ];
+
+    /// The name as the policy writes it.
+    pub fn name(self) -> &'static str {
+        Gate::ALL.iter().find(|(x, _)| *x == self).map_or("?", |(_, name)| name)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]

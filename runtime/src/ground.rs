@@ -117,12 +117,17 @@ pub fn rule_bindings(model: &Model, site: &Site) -> Vec<RuleBinding> {
 /// The task instances the scene calls for: `nominal` once each, then the
 /// responses of every rule binding that holds, in site order.
 pub fn instances(model: &Model, site: &Site, nominal: &[TaskId]) -> Vec<TaskInstance> {
+    instances_of(model, nominal, &rule_bindings(model, site))
+}
+
+/// [`instances`] from bindings computed already.
+pub fn instances_of(model: &Model, nominal: &[TaskId], bindings: &[RuleBinding]) -> Vec<TaskInstance> {
     let mut out = BTreeSet::new();
     for &task in nominal {
         out.insert(TaskInstance { task, feature: None, name: model.tasks[task.0 as usize].name.clone() });
     }
-    for binding in rule_bindings(model, site) {
-        out.extend(binding.tasks);
+    for binding in bindings {
+        out.extend(binding.tasks.iter().cloned());
     }
     // Sorted by task, then feature: the order of declarations and the site.
     out.into_iter().collect()

@@ -20,7 +20,6 @@ pub const ARRIVED_M: f64 = 0.05;
 #[derive(Clone, Debug)]
 pub struct RobotRun {
     pub id: String,
-    pub robot_type: String,
     pub alive: bool,
     pub pose: [f64; 2],
     /// The subtask it is doing.
@@ -47,7 +46,6 @@ pub struct Planned {
     /// Tasks that must not be under way when this one's first subtask
     /// starts (every exclusion partner): the guard behind the plan.
     pub excluded: Vec<String>,
-    pub planned_start: f64,
 }
 
 /// A subtask that started, and perhaps ended.

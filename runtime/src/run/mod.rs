@@ -32,7 +32,7 @@ use crate::generate::layered::TaskRelation;
 use crate::generate::{Generator, LayeredDag, TaskStrategies};
 use crate::ground::{self, TaskInstance};
 use crate::scene::{Site, SiteFeature};
-use crate::schedule::problem::{PrecedenceKind, StrategySpec};
+use crate::schedule::problem::{PrecedenceKind, StrategySpec, SubtaskSpec};
 use crate::schedule::validate::validate;
 use crate::schedule::{self, Fixed, Plan, Problem};
 use execute::{Execution, Planned, RobotRun, Started};
@@ -130,14 +130,6 @@ pub struct Progress {
     pub events: u32,
 }
 
-pub fn kind_name(kind: EventKind) -> &'static str {
-    EventKind::ALL.iter().find(|(k, _)| *k == kind).map_or("?", |(_, name)| name)
-}
-
-fn module_name(module: Module) -> &'static str {
-    Module::ALL.iter().find(|(m, _)| *m == module).map_or("?", |(_, name)| name)
-}
-
 /// One task instance the run knows of.
 #[derive(Clone, Debug)]
 struct TaskRun {
@@ -163,6 +155,18 @@ impl From<String> for Refusal {
     fn from(message: String) -> Refusal {
         Refusal { message, tasks: Vec::new() }
     }
+}
+
+/// What every subtask of a task waits for before it starts.
+#[derive(Clone)]
+struct TaskWaits {
+    /// Tasks that must have started (start-start precedences).
+    started_first: Vec<String>,
+    /// Tasks that must be finished (end-start, and exclusion partners the
+    /// plan puts first).
+    done_first: Vec<String>,
+    /// Every exclusion partner: none may be under way when it starts.
+    excluded: Vec<String>,
 }
 
 /// The sim time of the last thing that moved the mission on.
@@ -215,7 +219,6 @@ impl<'a, 'h> Run<'a, 'h> {
             .iter()
             .map(|r| RobotRun {
                 id: r.id.clone(),
-                robot_type: r.robot_type.clone(),
                 alive: true,
                 pose: r.position,
                 running: None,
@@ -283,9 +286,6 @@ impl<'a, 'h> Run<'a, 'h> {
             llm: self.names.llm.clone(),
         });
         let events = self.discover(&[]);
-        for event in &events {
-            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
-        }
         if !events.is_empty() {
             self.respond(events);
         }
@@ -295,9 +295,6 @@ impl<'a, 'h> Run<'a, 'h> {
         let reason = loop {
             match self.dispatch(world) {
                 Ok(events) if !events.is_empty() => {
-                    for event in &events {
-                        *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
-                    }
                     self.respond(events);
                     continue;
                 }
@@ -480,9 +477,6 @@ impl<'a, 'h> Run<'a, 'h> {
             self.last_progress = self.now;
             events.push(Event { kind: EventKind::SubtaskStatus, what: "the plan stalled".into() });
         }
-        for event in &events {
-            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
-        }
         events
     }
 
@@ -491,12 +485,13 @@ impl<'a, 'h> Run<'a, 'h> {
     /// feature instance.
     fn discover(&mut self, found: &[String]) -> Vec<Event> {
         let mut events = Vec::new();
-        for binding in ground::rule_bindings(self.model, &self.site) {
+        let bindings = ground::rule_bindings(self.model, &self.site);
+        for binding in &bindings {
             if !self.seen_bindings.insert((binding.rule, binding.features.clone())) {
                 continue;
             }
             let mut tasks = Vec::new();
-            for instance in binding.tasks {
+            for instance in binding.tasks.iter().cloned() {
                 // A task without a parameter asked for again after its last
                 // instance started (another `report` for a new leak) is a
                 // fresh instance; one not started yet serves both.
@@ -521,7 +516,7 @@ impl<'a, 'h> Run<'a, 'h> {
             self.triggers.push(Trigger { rule: binding.rule, at: self.now, tasks });
         }
         let mut asked_by: BTreeSet<usize> = BTreeSet::new();
-        for instance in ground::instances(self.model, &self.site, &self.nominal) {
+        for instance in ground::instances_of(self.model, &self.nominal, &bindings) {
             if self.tasks.iter().any(|t| t.instance.name == instance.name) {
                 continue;
             }
@@ -588,9 +583,6 @@ impl<'a, 'h> Run<'a, 'h> {
             events
                 .push(Event { kind: self.classify(&instance), what: format!("{name} (the operator asks)") });
             self.add_task(instance);
-        }
-        for event in &events {
-            *self.metrics.events.entry(kind_name(event.kind).into()).or_default() += 1;
         }
         events
     }
@@ -723,7 +715,7 @@ impl<'a, 'h> Run<'a, 'h> {
         };
         (self.journal)(&Entry::Review {
             t: self.now,
-            gate: verify::gate_name(gate).into(),
+            gate: gate.name().into(),
             occurrence,
             by: self.approver.name().into(),
             decision: word,
@@ -738,6 +730,7 @@ impl<'a, 'h> Run<'a, 'h> {
     fn respond(&mut self, events: Vec<Event>) {
         let mut modules: BTreeMap<Module, Vec<String>> = BTreeMap::new();
         for event in &events {
+            *self.metrics.events.entry(event.kind.name().into()).or_default() += 1;
             let mut named: Vec<Module> = self
                 .model
                 .policy
@@ -751,16 +744,16 @@ impl<'a, 'h> Run<'a, 'h> {
             }
             for module in named {
                 let why = modules.entry(module).or_default();
-                let kind = kind_name(event.kind).to_string();
+                let kind = event.kind.name().to_string();
                 if !why.contains(&kind) {
                     why.push(kind);
                 }
                 *self
                     .metrics
                     .triggers
-                    .entry(kind_name(event.kind).into())
+                    .entry(event.kind.name().into())
                     .or_default()
-                    .entry(module_name(module).into())
+                    .entry(module.name().into())
                     .or_default() += 1;
             }
         }
@@ -790,7 +783,7 @@ impl<'a, 'h> Run<'a, 'h> {
                 },
             };
             let ms = clock.elapsed().as_secs_f64() * 1000.0;
-            self.metrics.plan_time.entry(module_name(module).into()).or_default().add(ms);
+            self.metrics.plan_time.entry(module.name().into()).or_default().add(ms);
             let llm_queries = self.generator.stats().queries() - queries;
             let stages = self.generator.log()[log_mark..]
                 .iter()
@@ -798,7 +791,7 @@ impl<'a, 'h> Run<'a, 'h> {
                 .map(|e| format!("{}:{}", e.stage.map_or("one-shot".to_string(), |s| s.to_string()), e.task))
                 .collect();
             records.push(ModuleRecord {
-                module: module_name(module).into(),
+                module: module.name().into(),
                 why,
                 ms,
                 changes,
@@ -810,7 +803,7 @@ impl<'a, 'h> Run<'a, 'h> {
             t: self.now,
             events: events
                 .iter()
-                .map(|e| EventRecord { kind: kind_name(e.kind).into(), what: e.what.clone() })
+                .map(|e| EventRecord { kind: e.kind.name().into(), what: e.what.clone() })
                 .collect(),
             modules: records,
             plan,
@@ -1007,13 +1000,11 @@ impl<'a, 'h> Run<'a, 'h> {
             warnings.push(format!("{} is not planned: {why}", instance.name));
         }
         let mut replan = loop {
-            let under_way: BTreeMap<String, replan::UnderWay> = self
+            let under_way: BTreeMap<String, &StrategySpec> = self
                 .tasks
                 .iter()
                 .filter(|t| t.done.is_none())
-                .filter_map(|t| {
-                    t.strategy.as_ref().map(|s| (t.instance.name.clone(), replan::UnderWay { strategy: s }))
-                })
+                .filter_map(|t| t.strategy.as_ref().map(|s| (t.instance.name.clone(), s)))
                 .collect();
             let mut replan = replan::build(
                 &grounding,
@@ -1023,19 +1014,23 @@ impl<'a, 'h> Run<'a, 'h> {
                 self.now,
                 self.options.step,
             );
-            // A task under way that no robot left can finish its way starts
-            // over with all its strategies.
+            // A task under way that no robot left can finish its way (its
+            // robots lost, or a `same robot as` partner's) starts over with
+            // all its strategies.
+            let mut restart = Vec::new();
             for (task, why) in replan::prune_unplannable(&mut replan.instance) {
                 if under_way.contains_key(&task) {
-                    replan.restart.push(task);
+                    replan.warnings.push(format!("{task} starts over: {why}"));
+                    restart.push(task);
+                } else {
+                    replan.warnings.push(format!("{task} cannot be planned: {why}"));
                 }
-                replan.warnings.push(why);
             }
-            if replan.restart.is_empty() {
+            if restart.is_empty() {
                 break replan;
             }
-            warnings.extend(replan.warnings.iter().cloned());
-            for name in &replan.restart {
+            warnings.append(&mut replan.warnings);
+            for name in &restart {
                 self.restart(name);
             }
         };
@@ -1133,7 +1128,7 @@ impl<'a, 'h> Run<'a, 'h> {
             .collect();
         fresh_types.sort();
         fresh_types.dedup();
-        let (broken, excused) = self.check.check_excusing(&windows, &triggers, &unplannable, &fresh_types);
+        let (broken, excused) = self.check.check("the plan", &windows, &triggers, &unplannable, &fresh_types);
         for line in excused {
             // Said once: the same part set apart again is no news.
             if self.said.insert(line.clone()) {
@@ -1151,6 +1146,42 @@ impl<'a, 'h> Run<'a, 'h> {
         let mut planned = BTreeMap::new();
         let mut queues: BTreeMap<String, Vec<String>> = BTreeMap::new();
         let mut robots_record = Vec::new();
+        let specs: BTreeMap<&str, &SubtaskSpec> = replan
+            .instance
+            .tasks
+            .iter()
+            .flat_map(|t| t.strategies.iter().flat_map(|s| s.subtasks.iter()))
+            .map(|s| (s.id.as_str(), s))
+            .collect();
+        // What a task's subtasks wait for, worked out once per task.
+        let mut waits: BTreeMap<usize, TaskWaits> = BTreeMap::new();
+        let waits_of = |t: usize| -> TaskWaits {
+            let instance = &replan.instance;
+            let before = |kind: PrecedenceKind| -> Vec<String> {
+                instance
+                    .task_precedences
+                    .iter()
+                    .filter(|p| p.after == t && p.kind == kind)
+                    .map(|p| instance.tasks[p.before].id.clone())
+                    .collect()
+            };
+            let own = planned_start.get(&instance.tasks[t].id).copied().unwrap_or(f64::INFINITY);
+            let mut done_first = before(PrecedenceKind::EndStart);
+            done_first.extend(
+                instance
+                    .task_exclusions
+                    .iter()
+                    .filter_map(|&[a, b]| (a == t).then_some(b).or((b == t).then_some(a)))
+                    .map(|p| &instance.tasks[p].id)
+                    .filter(|p| planned_start.get(*p).is_some_and(|s| *s < own))
+                    .cloned(),
+            );
+            TaskWaits {
+                started_first: before(PrecedenceKind::StartStart),
+                done_first,
+                excluded: self.excluded_partners(&instance.tasks[t].id),
+            }
+        };
         for (r, entries) in outcome.plan.robots.iter().enumerate() {
             let robot = problem.robots[r].id.clone();
             let mut record = Vec::new();
@@ -1160,60 +1191,19 @@ impl<'a, 'h> Run<'a, 'h> {
                 if fixed_ids.contains(sub.id.as_str()) {
                     continue;
                 }
-                let t = sub.task;
-                let task_id = &problem.tasks[t].id;
-                let spec = replan.instance.tasks[t]
-                    .strategies
-                    .iter()
-                    .flat_map(|s| s.subtasks.iter())
-                    .find(|s| s.id == sub.id)
-                    .cloned()
-                    .expect("a planned subtask is in the instance");
-                let wait_started = replan
-                    .instance
-                    .task_precedences
-                    .iter()
-                    .filter(|p| p.after == t && p.kind == PrecedenceKind::StartStart)
-                    .map(|p| replan.instance.tasks[p.before].id.clone())
-                    .collect();
-                let mut ends_first: Vec<String> = replan
-                    .instance
-                    .task_precedences
-                    .iter()
-                    .filter(|p| p.after == t && p.kind == PrecedenceKind::EndStart)
-                    .map(|p| replan.instance.tasks[p.before].id.clone())
-                    .collect();
-                let own = planned_start.get(task_id).copied().unwrap_or(start);
-                let wait_done = replan
-                    .instance
-                    .task_exclusions
-                    .iter()
-                    .filter_map(|&[a, b]| {
-                        if a == t {
-                            Some(b)
-                        } else if b == t {
-                            Some(a)
-                        } else {
-                            None
-                        }
-                    })
-                    .map(|p| &replan.instance.tasks[p].id)
-                    .filter(|p| planned_start.get(*p).is_some_and(|s| *s < own))
-                    .cloned()
-                    .collect::<Vec<String>>();
-                ends_first.extend(wait_done);
-                let excluded = self.excluded_partners(task_id);
+                let spec =
+                    (*specs.get(sub.id.as_str()).expect("a planned subtask is in the instance")).clone();
+                let task_waits = waits.entry(sub.task).or_insert_with(|| waits_of(sub.task)).clone();
                 planned.insert(
                     sub.id.clone(),
                     Planned {
-                        task: task_id.clone(),
+                        task: problem.tasks[sub.task].id.clone(),
                         skill: replan::world_skill(&spec.skill).to_string(),
                         after: sub.after.iter().map(|&a| problem.subtasks[a].id.clone()).collect(),
                         spec,
-                        wait_started,
-                        wait_done: ends_first,
-                        excluded,
-                        planned_start: start,
+                        wait_started: task_waits.started_first,
+                        wait_done: task_waits.done_first,
+                        excluded: task_waits.excluded,
                     },
                 );
                 queues.entry(robot.clone()).or_default().push(sub.id.clone());
@@ -1331,11 +1321,14 @@ impl<'a, 'h> Run<'a, 'h> {
     /// Sends the next commands; a command the world refuses keeps that
     /// robot off that task from then on, and is an event (re-plan).
     fn dispatch(&mut self, world: &mut dyn World) -> Result<Vec<Event>, String> {
-        let tasks = &self.tasks;
-        let started =
-            |name: &str| tasks.iter().find(|t| t.instance.name == name).is_none_or(|t| t.started.is_some());
-        let done =
-            |name: &str| tasks.iter().find(|t| t.instance.name == name).is_none_or(|t| t.done.is_some());
+        // (started, done) by instance; a task the run no longer knows counts as both.
+        let status: BTreeMap<&str, (bool, bool)> = self
+            .tasks
+            .iter()
+            .map(|t| (t.instance.name.as_str(), (t.started.is_some(), t.done.is_some())))
+            .collect();
+        let started = |name: &str| status.get(name).is_none_or(|s| s.0);
+        let done = |name: &str| status.get(name).is_none_or(|s| s.1);
         let (commands, starts) = self.execution.dispatch(self.now, &started, &done);
         let mut events = Vec::new();
         if commands.is_empty() {
@@ -1415,16 +1408,7 @@ impl<'a, 'h> Run<'a, 'h> {
         metrics.llm_queries = self.generator.stats().queries();
         metrics.sim_time_s = self.now;
         metrics.wall_time_s = wall.as_secs_f64();
-        let windows: Vec<TaskWindow> = known
-            .iter()
-            .filter_map(|t| {
-                Some(TaskWindow {
-                    name: t.instance.name.clone(),
-                    task: self.model.tasks[t.instance.task.0 as usize].name.clone(),
-                    start: t.started?,
-                })
-            })
-            .collect();
+        let windows = self.windows(&BTreeMap::new());
         let held: BTreeSet<&str> =
             self.tasks.iter().filter(|t| t.held).map(|t| t.instance.name.as_str()).collect();
         let triggers: Vec<Trigger> = self
@@ -1435,9 +1419,9 @@ impl<'a, 'h> Run<'a, 'h> {
             .collect();
         // A rule observed after its tasks had started could not order them:
         // said, not held against the run.
-        let (broken, late) = self.check.check_excusing(&windows, &triggers, &[], &[]);
-        metrics.violations = broken.into_iter().map(|b| b.line.replace("the plan", "the run")).collect();
-        metrics.notes = late.into_iter().map(|v| v.replace("the plan", "the run")).collect();
+        let (broken, late) = self.check.check("the run", &windows, &triggers, &[], &[]);
+        metrics.violations = broken.into_iter().map(|b| b.line).collect();
+        metrics.notes = late;
         for t in &known {
             if t.done.is_none() {
                 metrics.violations.push(format!("{} was not completed", t.instance.name));
@@ -1459,17 +1443,18 @@ impl<'a, 'h> Run<'a, 'h> {
         }
         // SPL against the declared strategies (the rules provider's).
         let mut declared = Generator::rules(self.model);
+        let mut shortest_of: BTreeMap<TaskId, Option<usize>> = BTreeMap::new();
         let mut spl = 0.0;
         for t in &known {
             if t.done.is_none() {
                 continue;
             }
-            let shortest = declared
-                .generate_task(&self.site, t.instance.task)
-                .strategies
-                .iter()
-                .map(|s| s.subtasks.len())
-                .min()
+            let shortest = shortest_of
+                .entry(t.instance.task)
+                .or_insert_with(|| {
+                    let generated = declared.generate_task(&self.site, t.instance.task);
+                    generated.strategies.iter().map(|s| s.subtasks.len()).min()
+                })
                 .unwrap_or(t.subtasks_done);
             spl += shortest as f64 / shortest.max(t.subtasks_done).max(1) as f64;
         }

@@ -27,23 +27,17 @@ pub struct FixedRun {
     pub start: f64,
 }
 
-/// What the re-plan needs of a task under way.
-pub struct UnderWay<'a> {
-    pub strategy: &'a StrategySpec,
-}
-
-/// The instance and its fixed subtasks; `restart` lists tasks under way
-/// that must start over.
+/// The instance and its fixed subtasks.
 pub struct Replan {
     pub instance: Instance,
     pub fixed: Vec<FixedRun>,
-    pub restart: Vec<String>,
     pub warnings: Vec<String>,
 }
 
 pub fn build(
     grounding: &Grounding,
-    under_way: &BTreeMap<String, UnderWay<'_>>,
+    // Tasks under way, with the strategy each started (as grounded).
+    under_way: &BTreeMap<String, &StrategySpec>,
     execution: &Execution,
     edits: &[Edit],
     now: f64,
@@ -51,7 +45,6 @@ pub fn build(
 ) -> Replan {
     let mut instance = grounding.instance.clone();
     let mut fixed = Vec::new();
-    let mut restart = Vec::new();
     let mut warnings = Vec::new();
     // Robots: alive ones, where they are or where their subtask runs.
     instance.robots.retain(|r| execution.robot(&r.id).is_some_and(|x| x.alive));
@@ -62,21 +55,13 @@ pub fn build(
             None => run.pose,
         };
     }
-    let alive: BTreeSet<&str> = instance.robots.iter().map(|r| r.id.as_str()).collect();
     let mut started_tasks = BTreeSet::new();
     for task in &mut instance.tasks {
-        let Some(under) = under_way.get(&task.id) else { continue };
-        match remaining(under.strategy, execution, &alive, now, step) {
-            Ok((strategy, running)) => {
-                task.strategies = vec![strategy];
-                fixed.extend(running);
-                started_tasks.insert(task.id.clone());
-            }
-            Err(why) => {
-                warnings.push(format!("{} starts over: {why}", task.id));
-                restart.push(task.id.clone());
-            }
-        }
+        let Some(strategy) = under_way.get(&task.id) else { continue };
+        let (strategy, running) = remaining(strategy, execution, now, step);
+        task.strategies = vec![strategy];
+        fixed.extend(running);
+        started_tasks.insert(task.id.clone());
     }
     // Precedences: an earlier task that started satisfies them for good; a
     // later one that started without it cannot be helped any more.
@@ -154,7 +139,7 @@ pub fn build(
             continue;
         }
         for sub in &task.strategies[0].subtasks {
-            if let Some(robot) = tied_robot(&sub.id, under_way.get(&task.id).map(|u| u.strategy), execution) {
+            if let Some(robot) = tied_robot(&sub.id, under_way.get(&task.id).copied(), execution) {
                 ties.push((sub.id.clone(), robot));
             }
         }
@@ -162,7 +147,7 @@ pub fn build(
     for (id, robot) in ties {
         restrict(&mut instance, &id, &|r: &str| r == robot);
     }
-    Replan { instance, fixed, restart, warnings }
+    Replan { instance, fixed, warnings }
 }
 
 /// Which generated strategy (1-based) a grounded one comes from: the number
@@ -173,14 +158,16 @@ fn generated_number(task: &str, strategy: &StrategySpec) -> Option<usize> {
     digits.parse().ok()
 }
 
-/// The strategy without its finished subtasks, and its running ones.
+/// The strategy without its finished subtasks, and its running ones. A
+/// subtask tied to a done partner's robot is restricted to it below; when
+/// that robot is lost, no robot qualifies and the task starts over
+/// (`prune_unplannable`).
 fn remaining(
     strategy: &StrategySpec,
     execution: &Execution,
-    alive: &BTreeSet<&str>,
     now: f64,
     step: f64,
-) -> Result<(StrategySpec, Vec<FixedRun>), String> {
+) -> (StrategySpec, Vec<FixedRun>) {
     let kept: Vec<usize> =
         (0..strategy.subtasks.len()).filter(|&i| !execution.done(&strategy.subtasks[i].id)).collect();
     let position = |i: usize| kept.iter().position(|&k| k == i);
@@ -202,18 +189,9 @@ fn remaining(
                 start: started.start,
             });
         }
-        // Partners already done fix the robot; a lost one means starting over.
-        for &j in &sub.same_robot_as {
-            if let Some(done) = execution.started.get(&strategy.subtasks[j].id)
-                && done.end.is_some()
-                && !alive.contains(done.robot.as_str())
-            {
-                return Err(format!("`{}` must be done by {}, which is lost", sub.id, done.robot));
-            }
-        }
         subtasks.push(spec);
     }
-    Ok((StrategySpec { id: strategy.id.clone(), subtasks }, running))
+    (StrategySpec { id: strategy.id.clone(), subtasks }, running)
 }
 
 /// The robot a subtask must use because a `same robot as` partner is done.
@@ -276,7 +254,8 @@ pub fn world_skill(skill: &str) -> &str {
 /// Drops the strategies no robot left can carry out (a subtask no robot has
 /// the skill for, or a same-robot group no one robot covers), then the tasks
 /// left without any, renumbering the task relations. Says why for each task
-/// dropped (by id): one task that cannot be done does not stop the others.
+/// dropped (by id, then why): one task that cannot be done does not stop
+/// the others.
 pub fn prune_unplannable(instance: &mut Instance) -> Vec<(String, String)> {
     let robots = &instance.robots;
     let can = |skills: &[&str]| robots.iter().any(|r| skills.iter().all(|s| r.skills.iter().any(|k| k == s)));
@@ -305,10 +284,7 @@ pub fn prune_unplannable(instance: &mut Instance) -> Vec<(String, String)> {
         if task.strategies.is_empty() {
             missing.sort();
             missing.dedup();
-            why.push((
-                task.id.clone(),
-                format!("{} cannot be planned: no robot left can do {}", task.id, missing.join(", ")),
-            ));
+            why.push((task.id.clone(), format!("no robot left can do {}", missing.join(", "))));
         }
         keep.push(!task.strategies.is_empty());
     }

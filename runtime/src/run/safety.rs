@@ -71,24 +71,19 @@ impl MissionCheck {
         self.recurring = tasks.into_iter().filter(|t| self.known.contains(t)).collect();
     }
 
-    /// Every part of the mission the trace breaks, worded for a person;
-    /// empty when the trace satisfies the mission.
-    pub fn check(&self, windows: &[TaskWindow], triggers: &[Trigger]) -> Vec<String> {
-        let (broken, set_apart) = self.check_excusing(windows, triggers, &[], &[]);
-        broken.into_iter().map(|b| b.line).chain(set_apart).collect()
-    }
-
-    /// [`MissionCheck::check`], with what no plan could keep set apart in the
-    /// second list: parts that name a task type of `excused` (tasks that
-    /// cannot be planned at all) and none of `planned` (types the plan
-    /// starts anew: a plan that starts `restore_power` is refused while
+    /// The parts of the mission the trace breaks, worded for a person
+    /// about `subject` ("the plan", "the run"); none when it satisfies the
+    /// mission. What no plan could keep is set apart in the second list:
+    /// parts that name a task type of `excused` (tasks that cannot be
+    /// planned at all) and none of `planned` (types the plan starts anew: a
+    /// plan that starts `restore_power` is refused while
     /// `!restore_power U inspect` waits on an `inspect` it cannot plan), and
     /// a rule binding observed after some of its own tasks had started (its
-    /// order came too late for them). A
-    /// binding's task that started before the binding was observed counts
-    /// as starting when it was.
-    pub fn check_excusing(
+    /// order came too late for them). A binding's task that started before
+    /// the binding was observed counts as starting when it was.
+    pub fn check(
         &self,
+        subject: &str,
         windows: &[TaskWindow],
         triggers: &[Trigger],
         excused: &[String],
@@ -139,7 +134,7 @@ impl MissionCheck {
         if !self.recurring.is_empty() {
             goals.cycle = vec![self.recurring.clone()];
         }
-        report(goals, &|p| matches!(p, Part::Goal(_)), "the plan", false);
+        report(goals, &|p| matches!(p, Part::Goal(_)), subject, false);
         for trigger in triggers {
             let mut late = false;
             let mut events: Vec<(f64, String)> = windows
@@ -160,7 +155,7 @@ impl MissionCheck {
                 events.push((trigger.at, prop.clone()));
             }
             let rule = trigger.rule;
-            let about = format!("the plan for {}", trigger.tasks.join(", "));
+            let about = format!("{subject} for {}", trigger.tasks.join(", "));
             report(steps(events), &|p| matches!(p, Part::Rule(r, _) if *r == rule), &about, late);
         }
         broken.sort_by(|a, b| a.line.cmp(&b.line));

@@ -22,11 +22,6 @@ use std::collections::BTreeMap;
 
 pub use dexter_compiler::model::Gate;
 
-/// The gate's name as the policy writes it.
-pub fn gate_name(gate: Gate) -> &'static str {
-    Gate::ALL.iter().find(|(g, _)| *g == gate).map_or("?", |(_, name)| name)
-}
-
 /// What the operator is shown at a gate.
 #[derive(Clone, Debug)]
 pub struct Review {
