@@ -128,6 +128,8 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
                     greedy: method == Method::Greedy,
                     generate_every_event: method == Method::GenerateEveryEvent,
                     quiet: true,
+                    link: None,
+                    record: None,
                 };
                 match execute(model, sources, &run) {
                     Ok(metrics) => runs.push(metrics),

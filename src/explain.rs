@@ -14,21 +14,33 @@ const CHANGES_SHOWN: usize = 6;
 /// Columns of the Gantt chart's time axis.
 const WIDTH: usize = 72;
 
+/// A run log (`dexter-run/1` JSON lines) or a recording (MCAP) of a run.
 pub fn explain_log(path: &Path) -> ExitCode {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
+    let bytes = match std::fs::read(path) {
+        Ok(bytes) => bytes,
         Err(e) => {
             eprintln!("error: cannot read `{}`: {e}", path.display());
             return ExitCode::from(2);
         }
     };
-    match journal::read(&text) {
+    let read = if bytes.starts_with(MCAP_MAGIC) {
+        read_recording(&bytes)
+    } else {
+        match String::from_utf8(bytes) {
+            Ok(text) => journal::read(&text).map(|(entries, cut)| {
+                let cut = cut.then_some(
+                    "the log's last line is cut off (the run was stopped while writing it); left out",
+                );
+                (entries, cut)
+            }),
+            Err(_) => Err("neither a run log (UTF-8 JSON lines) nor an MCAP recording".into()),
+        }
+    };
+    match read {
         Ok((entries, cut)) => {
             print!("{}", render(&entries));
-            if cut {
-                eprintln!(
-                    "note: the log's last line is cut off (the run was stopped while writing it); left out"
-                );
+            if let Some(note) = cut {
+                eprintln!("note: {note}");
             }
             ExitCode::SUCCESS
         }
@@ -37,6 +49,22 @@ pub fn explain_log(path: &Path) -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// The first bytes of an MCAP file.
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+type Read = Result<(Vec<Entry>, Option<&'static str>), String>;
+
+#[cfg(feature = "record")]
+fn read_recording(bytes: &[u8]) -> Read {
+    let (entries, cut) = crate::record::read_log(bytes)?;
+    Ok((entries, cut.then_some("the recording ends early (the run was stopped while writing it)")))
+}
+
+#[cfg(not(feature = "record"))]
+fn read_recording(_: &[u8]) -> Read {
+    Err("an MCAP recording, which this build of dexterc cannot read (built without `record`)".into())
 }
 
 pub fn render(entries: &[Entry]) -> String {
@@ -50,7 +78,7 @@ pub fn render(entries: &[Entry]) -> String {
                 );
                 let _ = writeln!(out, "robots: {}\n", robots.join(", "));
             }
-            Entry::Events { t, events, modules, plan, refused, warnings } => {
+            Entry::Events { t, events, modules, plan, refused, warnings, .. } => {
                 for (i, e) in events.iter().enumerate() {
                     let time = if i == 0 { format!("{t:>8.1} s") } else { " ".repeat(10) };
                     let _ = writeln!(out, "{time}  {}: {}", e.kind, e.what);

@@ -11,9 +11,13 @@ mod compile;
 mod draft;
 mod eval;
 mod explain;
+#[cfg(feature = "fleet")]
+mod fleet;
 mod fmt;
 mod plan;
 mod plugin;
+#[cfg(feature = "record")]
+mod record;
 mod report;
 mod run;
 mod schedule;
@@ -204,12 +208,49 @@ enum Command {
         /// Write the metrics (JSON) here at the end.
         #[arg(long)]
         metrics: Option<PathBuf>,
+        /// Record the run as MCAP here (Foxglove opens it; `dexterc explain` reads it).
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// `sim` (the simulator plays every robot) or `zenoh` (the robots are agents on the
+        /// network: `dexterc robot`).
+        #[arg(long, value_enum, default_value = "sim")]
+        fleet: FleetKind,
+        /// With `--fleet zenoh`: the endpoints to listen on (default tcp/127.0.0.1:7447).
+        #[arg(long)]
+        listen: Vec<String>,
+        /// With `--fleet zenoh`: endpoints to connect to (a router, or agents that listen).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// With `--fleet zenoh`: seconds to wait for every robot's agent; robots without one
+        /// then count as failed.
+        #[arg(long, default_value_t = 30.0)]
+        join_timeout: f64,
         /// Baseline: the greedy list schedule instead of the optimiser.
         #[arg(long, hide = true)]
         greedy: bool,
         /// Baseline: generate strategies at every event, whatever the policy says.
         #[arg(long, hide = true)]
         generate_every_event: bool,
+    },
+    /// A robot agent: joins a run over Zenoh and plays its robots in a simulator of its own.
+    Robot {
+        /// A robot this agent serves (repeat for several).
+        #[arg(long = "id", required = true)]
+        ids: Vec<String>,
+        /// Join only this mission's runs (its file name without `.dx`; default: the first run
+        /// that lists one of the robots).
+        #[arg(long)]
+        mission: Option<String>,
+        /// Endpoints to connect to (default tcp/127.0.0.1:7447, where `dexterc run --fleet
+        /// zenoh` listens).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// Endpoints to listen on, for a planner that connects.
+        #[arg(long)]
+        listen: Vec<String>,
+        /// The world simulator plugin the agent plays its robots in.
+        #[arg(long, default_value = "grid-world")]
+        sim: String,
     },
     /// Seeded trials of the shipped scenarios, dexter and two baselines side by side (Table II).
     Eval {
@@ -241,6 +282,13 @@ enum Command {
         /// The code (`all` lists every code), or a run log written by `dexterc run --log`.
         code: String,
     },
+}
+
+/// Who plays the robots of a run.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FleetKind {
+    Sim,
+    Zenoh,
 }
 
 #[derive(Subcommand)]
@@ -343,9 +391,15 @@ fn main() -> ExitCode {
             pace,
             log,
             metrics,
+            record,
+            fleet,
+            listen,
+            connect,
+            join_timeout,
             greedy,
             generate_every_event,
         } => {
+            let link = (fleet == FleetKind::Zenoh).then_some(run::LinkArgs { listen, connect, join_timeout });
             let args = run::RunArgs {
                 mission: &file,
                 scenario: scenario.as_deref(),
@@ -359,11 +413,16 @@ fn main() -> ExitCode {
                 pace,
                 log: log.as_deref(),
                 metrics: metrics.as_deref(),
+                record: record.as_deref(),
                 greedy,
                 generate_every_event,
                 quiet: false,
+                link,
             };
             with_model(&file, |model, sources| run::run(model, sources, &args))
+        }
+        Command::Robot { ids, mission, connect, listen, sim } => {
+            robot(&ids, mission.as_deref(), &connect, &listen, &sim)
         }
         Command::Schedule { instance, time_limit, seed, out, progress } => {
             schedule::schedule(&schedule::ScheduleArgs {
@@ -410,6 +469,23 @@ fn main() -> ExitCode {
             max_answers,
         }),
     }
+}
+
+#[cfg(feature = "fleet")]
+fn robot(
+    ids: &[String],
+    mission: Option<&str>,
+    connect: &[String],
+    listen: &[String],
+    sim: &str,
+) -> ExitCode {
+    fleet::robot(&fleet::RobotArgs { ids, mission, connect, listen, sim })
+}
+
+#[cfg(not(feature = "fleet"))]
+fn robot(_: &[String], _: Option<&str>, _: &[String], _: &[String], _: &str) -> ExitCode {
+    eprintln!("error: this build of dexterc has no fleet link (it was built without the `fleet` feature)");
+    ExitCode::from(2)
 }
 
 /// Colour only on a terminal, and never when `NO_COLOR` is set.

@@ -26,6 +26,8 @@ pub enum PlanEmit {
     LayeredDag,
     /// Each robot's timed sequence of subtasks.
     Plan,
+    /// Each robot's local plan as a BehaviorTree.CPP v4 tree, one XML document.
+    Bt,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -142,6 +144,9 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
     if matches!(args.emit, PlanEmit::Plan) && matches!(args.format, F::Dot | F::Mermaid) {
         return Err((2, "`--emit plan` prints as text or json".into()));
     }
+    if matches!(args.emit, PlanEmit::Bt) && !matches!(args.format, F::Text) {
+        return Err((2, "`--emit bt` prints XML; leave out --format".into()));
+    }
     if !args.time_limit.is_finite() || args.time_limit < 0.0 {
         return Err((2, "--time-limit must be a non-negative number of seconds".into()));
     }
@@ -227,6 +232,14 @@ fn run(model: &Model, sources: &SourceMap, args: &PlanArgs) -> Result<String, (u
         outcome.gap() * 100.0,
         outcome.status
     );
+    if let PlanEmit::Bt = args.emit {
+        let title = format!(
+            "dexter plan: {} task instances, makespan {:.3} s",
+            grounding.tasks.len(),
+            outcome.plan.makespan
+        );
+        return Ok(dexter_runtime::schedule::behavior_tree::to_xml(&problem, &outcome.plan, &title));
+    }
     match args.format {
         F::Json => pretty(&serde_json::json!({
             "version": 1,

@@ -44,11 +44,24 @@ pub struct RunArgs<'a> {
     pub plan_time: f64,
     pub pace: f64,
     pub log: Option<&'a Path>,
+    /// Write an MCAP recording here.
+    pub record: Option<&'a Path>,
     pub metrics: Option<&'a Path>,
     pub greedy: bool,
     pub generate_every_event: bool,
     /// Print nothing (for `dexterc eval`).
     pub quiet: bool,
+    /// The robots are agents on the network (`--fleet zenoh`), not the simulator's.
+    pub link: Option<LinkArgs>,
+}
+
+/// How `dexterc run --fleet zenoh` reaches the robots' agents.
+#[cfg_attr(not(feature = "fleet"), allow(dead_code))]
+pub struct LinkArgs {
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// Seconds to wait for every robot's agent before starting without it.
+    pub join_timeout: f64,
 }
 
 /// Exit codes: 0 the run succeeded, 1 it ran but the mission was not
@@ -118,7 +131,10 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         None => Generator::rules(model),
         Some(provider) => Generator::with_provider(model, provider, config),
     };
-    let mut world = SimWorld::open(args.sim, &scenario.text, args.pace).map_err(|e| (2, e))?;
+    let mut world: Box<dyn World> = match &args.link {
+        None => Box::new(SimWorld::open(args.sim, &scenario.text, args.pace).map_err(|e| (2, e))?),
+        Some(link) => fleet_world(link, args, &site, &scenario.text)?,
+    };
     let options = Options {
         seed: args.seed.unwrap_or(0),
         until: args.until.unwrap_or(3600.0),
@@ -134,6 +150,13 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         scenario: scenario_path.display().to_string(),
         llm: args.llm.to_string(),
     };
+    let recorder = match args.record {
+        Some(path) => Some(recorder(path, &site, &dag)?),
+        None => None,
+    };
+    if let Some(recorder) = &recorder {
+        world = recorded(world, recorder);
+    }
     let requests = scenario.requests.clone();
     let setup = Setup { model, dag, relations, check, generator, site, options, names, requests };
     let mut log = match args.log {
@@ -156,6 +179,7 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         if !quiet {
             narrate(entry, terminal);
         }
+        record(&recorder, entry);
     };
     if !quiet {
         eprintln!(
@@ -193,7 +217,7 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         }
     };
     let metrics = Run::new(setup, approver.as_mut(), &mut journal).run(
-        &mut world,
+        world.as_mut(),
         &|| stopped.load(Ordering::SeqCst),
         &mut progress,
     );
@@ -202,6 +226,10 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
     }
     if let Some(e) = log_failed {
         eprintln!("warning: the run log could not be written completely: {e}");
+    }
+    drop(world);
+    if let Some(e) = finish_recording(recorder, args.record) {
+        eprintln!("warning: the recording could not be written completely: {e}");
     }
     if !quiet {
         eprint!("{}", summary(&metrics));
@@ -212,6 +240,83 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
             .map_err(|e| (2, format!("cannot write `{}`: {e}", path.display())))?;
     }
     Ok(metrics)
+}
+
+#[cfg(feature = "record")]
+type Recording = crate::record::Shared;
+#[cfg(not(feature = "record"))]
+type Recording = ();
+
+#[cfg(feature = "record")]
+fn recorder(path: &Path, site: &Site, dag: &dexter_compiler::dag::TaskDag) -> Result<Recording, Failure> {
+    let robots: Vec<_> =
+        site.robots.iter().map(|r| (r.id.clone(), r.robot_type.clone(), r.position)).collect();
+    let features: Vec<_> = site.features.iter().map(|f| (f.id.clone(), f.kind.clone(), f.position)).collect();
+    let recorder =
+        crate::record::Recorder::create(path, &robots, &features, &dag.to_json()).map_err(|e| (2, e))?;
+    Ok(recorder.shared())
+}
+
+#[cfg(not(feature = "record"))]
+fn recorder(_: &Path, _: &Site, _: &dexter_compiler::dag::TaskDag) -> Result<Recording, Failure> {
+    Err((2, "this build of dexterc cannot record (it was built without the `record` feature)".into()))
+}
+
+#[cfg(feature = "record")]
+fn recorded(world: Box<dyn World>, recorder: &Recording) -> Box<dyn World> {
+    Box::new(crate::record::Recorded { world, recorder: recorder.clone() })
+}
+
+#[cfg(not(feature = "record"))]
+fn recorded(world: Box<dyn World>, _: &Recording) -> Box<dyn World> {
+    world
+}
+
+#[cfg(feature = "record")]
+fn record(recorder: &Option<Recording>, entry: &Entry) {
+    if let Some(recorder) = recorder {
+        recorder.borrow_mut().entry(entry);
+    }
+}
+
+#[cfg(not(feature = "record"))]
+fn record(_: &Option<Recording>, _: &Entry) {}
+
+/// Ends the recording; the error that kept it from being complete, if any.
+#[cfg(feature = "record")]
+fn finish_recording(recorder: Option<Recording>, path: Option<&Path>) -> Option<String> {
+    let recorder = recorder?;
+    let Ok(recorder) = std::rc::Rc::try_unwrap(recorder) else {
+        return Some("the recorder is still in use".into());
+    };
+    let path = path.map(|p| p.display().to_string()).unwrap_or_default();
+    recorder.into_inner().finish().err().map(|e| format!("`{path}`: {e}"))
+}
+
+#[cfg(not(feature = "record"))]
+fn finish_recording(_: Option<Recording>, _: Option<&Path>) -> Option<String> {
+    None
+}
+
+/// The robots' agents on the network as the run's world. The mission's key
+/// on the link is its file name; a fleet runs in real time (`--pace`
+/// simulated seconds per second, 1 unless given).
+#[cfg(feature = "fleet")]
+fn fleet_world(
+    link: &LinkArgs,
+    args: &RunArgs,
+    site: &Site,
+    scenario: &str,
+) -> Result<Box<dyn World>, Failure> {
+    let mission = args.mission.file_stem().and_then(|s| s.to_str()).unwrap_or("mission");
+    let robots = site.robots.iter().map(|r| r.id.clone()).collect();
+    let pace = if args.pace > 0.0 { args.pace } else { 1.0 };
+    crate::fleet::open(link, mission, robots, pace, scenario, args.quiet).map_err(|e| (2, e))
+}
+
+#[cfg(not(feature = "fleet"))]
+fn fleet_world(_: &LinkArgs, _: &RunArgs, _: &Site, _: &str) -> Result<Box<dyn World>, Failure> {
+    Err((2, "this build of dexterc has no fleet link (it was built without the `fleet` feature)".into()))
 }
 
 /// A short line per event batch, review and world message, on stderr.
@@ -506,7 +611,7 @@ impl Scenario {
 
 /// A world-simulator plugin as the run's world. With a plugin file, a new
 /// build of it is swapped in between steps, the world carried over.
-struct SimWorld {
+pub struct SimWorld {
     host: Host,
     path: Option<PathBuf>,
     plugin: SimulatorPlugin,
@@ -520,7 +625,7 @@ struct SimWorld {
 }
 
 impl SimWorld {
-    fn open(sim: &str, scenario: &str, pace: f64) -> Result<SimWorld, String> {
+    pub fn open(sim: &str, scenario: &str, pace: f64) -> Result<SimWorld, String> {
         let host = Host::new(Host::default_cache()).map_err(|e| e.to_string())?;
         let path = PathBuf::from(sim);
         let is_file = path.exists() || path.extension().is_some();
@@ -632,7 +737,14 @@ impl World for SimWorld {
         self.plugin.restore(&state).map_err(world_error)
     }
 
-    fn maintain(&mut self) -> Option<String> {
+    fn maintain(&mut self) -> Vec<String> {
+        self.swap().into_iter().collect()
+    }
+}
+
+impl SimWorld {
+    /// A new build of the plugin file swapped in, if there is one.
+    fn swap(&mut self) -> Option<String> {
         let changes = self.changes.as_ref()?;
         if changes.try_recv().is_err() {
             return None;

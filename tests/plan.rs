@@ -258,3 +258,90 @@ fn the_shipped_replay_plugin_in_its_sandbox_answers_as_the_native_replay_does() 
     assert_eq!(text(&plugin.stdout), text(&native.stdout));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn behavior_trees_hold_each_robots_plan_in_order_with_its_waits() {
+    let args = ["plan", INDUSTRIAL, "--scene", INDUSTRIAL_SCENE, "--time-limit", "0"];
+    let json = dexterc(&[&args[..], &["--format", "json"]].concat());
+    assert!(json.status.success(), "{}", text(&json.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let out = dexterc(&[&args[..], &["--emit", "bt"]].concat());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let xml = text(&out.stdout);
+    let document = roxmltree::Document::parse(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
+    let root = document.root_element();
+    assert_eq!(root.tag_name().name(), "root");
+    assert_eq!(root.attribute("BTCPP_format"), Some("4"));
+    let trees: Vec<_> = root.children().filter(|n| n.has_tag_name("BehaviorTree")).collect();
+    let robots = json["solution"]["robots"].as_array().unwrap();
+    assert_eq!(trees.len(), json["instance"]["robots"].as_array().unwrap().len());
+    let tasks = json["instance"]["tasks"].as_array().unwrap();
+    let subtask = |id: &str| {
+        tasks
+            .iter()
+            .flat_map(|t| t["strategies"].as_array().unwrap().iter().map(move |s| (t, s)))
+            .find_map(|(t, s)| {
+                let subs = s["subtasks"].as_array().unwrap();
+                subs.iter()
+                    .find(|x| x["id"] == id)
+                    .map(|x| (t["id"].as_str().unwrap(), subs.clone(), x.clone()))
+            })
+            .unwrap()
+    };
+    let robot_of = |id: &str| {
+        robots
+            .iter()
+            .find(|r| r["schedule"].as_array().unwrap().iter().any(|e| e["subtask"] == id))
+            .map(|r| r["robot_id"].as_str().unwrap().to_string())
+    };
+    let mut skills_run = 0;
+    for robot in robots {
+        let id = robot["robot_id"].as_str().unwrap();
+        let tree = trees.iter().find(|t| t.attribute("ID") == Some(id)).expect(id);
+        let nodes: Vec<_> = tree.descendants().filter(|n| n.is_element()).collect();
+        let runs: Vec<&str> = nodes
+            .iter()
+            .filter(|n| n.has_tag_name("RunSkill"))
+            .map(|n| n.attribute("subtask").unwrap())
+            .collect();
+        let planned: Vec<&str> =
+            robot["schedule"].as_array().unwrap().iter().map(|e| e["subtask"].as_str().unwrap()).collect();
+        assert_eq!(runs, planned, "{id}");
+        skills_run += runs.len();
+        // Each RunSkill comes after a MoveTo its location, and after a wait
+        // for each subtask it follows that another robot does.
+        for (k, node) in nodes.iter().enumerate() {
+            if !node.has_tag_name("RunSkill") {
+                continue;
+            }
+            let (_, strategy, spec) = subtask(node.attribute("subtask").unwrap());
+            let go = nodes[k - 1];
+            assert!(go.has_tag_name("MoveTo"));
+            let x: f64 = go.attribute("x").unwrap().parse().unwrap();
+            assert!((x - spec["location"][0].as_f64().unwrap()).abs() < 1e-9);
+            let waits: Vec<&str> = nodes[..k]
+                .iter()
+                .filter(|n| n.has_tag_name("WaitSubtask"))
+                .map(|n| n.attribute("subtask").unwrap())
+                .collect();
+            for after in spec["after"].as_array().into_iter().flatten() {
+                let before = strategy[after.as_u64().unwrap() as usize]["id"].as_str().unwrap();
+                if robot_of(before).as_deref() != Some(id) {
+                    assert!(waits.contains(&before), "{id}: {} does not wait for {before}", spec["id"]);
+                }
+            }
+        }
+    }
+    assert!(skills_run > 0);
+    // The large fire first: the small fire's first subtask waits for it to start.
+    assert!(xml.contains(r#"<WaitTask task="extinguish(fire_a)" until="started"/>"#), "{xml}");
+    let model: Vec<&str> = root
+        .children()
+        .filter(|n| n.has_tag_name("TreeNodesModel"))
+        .flat_map(|m| m.children().filter(|n| n.is_element()).map(|n| n.attribute("ID").unwrap()))
+        .collect();
+    assert_eq!(model, ["MoveTo", "RunSkill", "WaitSubtask", "WaitTask"]);
+    let bad = dexterc(&[&args[..], &["--emit", "bt", "--format", "json"]].concat());
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(text(&bad.stderr).contains("`--emit bt` prints XML"));
+}

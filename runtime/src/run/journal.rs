@@ -34,6 +34,10 @@ pub enum Entry {
         refused: Option<String>,
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         warnings: Vec<String>,
+        /// Every task type's strategies (the layered DAG's JSON form), when
+        /// generation changed them.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        layered_dag: Option<serde_json::Value>,
     },
     Review {
         t: f64,
@@ -125,6 +129,9 @@ pub struct PlanEntry {
     pub subtask: String,
     pub start: f64,
     pub end: f64,
+    /// Where it is done (older logs lack it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub location: Option<[f64; 2]>,
 }
 
 /// Reads a whole log; an error names the line. A last line cut off in

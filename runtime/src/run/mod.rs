@@ -319,7 +319,7 @@ impl<'a, 'h> Run<'a, 'h> {
                     format!("nothing could be done for {} s, {undone} tasks left", self.options.idle_stop)
                 };
             }
-            if let Some(message) = world.maintain() {
+            for message in world.maintain() {
                 (self.journal)(&Entry::World { t: self.now, message });
             }
             // Saved after the commands went out: a restore must not lose them.
@@ -761,13 +761,21 @@ impl<'a, 'h> Run<'a, 'h> {
         let mut warnings = Vec::new();
         let mut plan = None;
         let mut refused = None;
+        let mut layered_dag = None;
         for (module, why) in modules {
             let clock = Instant::now();
             let queries = self.generator.stats().queries();
             let log_mark = self.generator.log().len();
             let changes = match module {
                 Module::Comprehend => self.comprehend(),
-                Module::Generate => self.generate(),
+                Module::Generate => {
+                    let changes = self.generate();
+                    if !changes.is_empty() {
+                        let all: Vec<TaskStrategies> = self.strategies.values().cloned().collect();
+                        layered_dag = Some(LayeredDag::build(&all, &self.relations).to_json());
+                    }
+                    changes
+                }
                 Module::Reschedule => match self.reschedule(&mut warnings) {
                     Ok(Some(record)) => {
                         let changes = record.changes.clone();
@@ -809,6 +817,7 @@ impl<'a, 'h> Run<'a, 'h> {
             plan,
             refused,
             warnings,
+            layered_dag,
         });
     }
 
@@ -1187,7 +1196,12 @@ impl<'a, 'h> Run<'a, 'h> {
             let mut record = Vec::new();
             for &(j, start) in entries {
                 let sub = &problem.subtasks[j];
-                record.push(PlanEntry { subtask: sub.id.clone(), start, end: start + sub.duration });
+                record.push(PlanEntry {
+                    subtask: sub.id.clone(),
+                    start,
+                    end: start + sub.duration,
+                    location: Some(sub.location),
+                });
                 if fixed_ids.contains(sub.id.as_str()) {
                     continue;
                 }

@@ -94,8 +94,9 @@ pub trait World {
     fn save(&mut self) -> Result<Saved, WorldError>;
     fn restore(&mut self, saved: &Saved) -> Result<(), WorldError>;
     /// Called between steps: where a world may be swapped for a new build
-    /// (the plugin host's hot swap). Returns a line for the log when it was.
-    fn maintain(&mut self) -> Option<String> {
-        None
+    /// (the plugin host's hot swap), or tell what happened on its side (a
+    /// fleet link's dropped messages). Returns lines for the log.
+    fn maintain(&mut self) -> Vec<String> {
+        Vec::new()
     }
 }

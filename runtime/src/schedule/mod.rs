@@ -3,6 +3,7 @@
 //! the makespan. `problem` holds the model (and the `mrta-sched/1` format),
 //! `search::solve` the anytime solver, `validate` an independent checker.
 
+pub mod behavior_tree;
 pub mod bound;
 pub mod greedy;
 pub mod local;

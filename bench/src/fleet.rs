@@ -1,0 +1,275 @@
+//! The fleet link's speed on loopback.
+//!
+//! - Plan-to-status round trip with 50 robot agents (Zenoh sessions in this
+//!   process, each answering its commands with a status at once): p50, p99
+//!   and worst, against a plain TCP echo of the same bytes on loopback, in
+//!   the same run.
+//! - Scenario I with three `dexterc robot` agents against the simulator-only
+//!   run at the same pace (both in real time), and the simulator-only run
+//!   as fast as it goes.
+//!
+//! `cargo build --release && cargo run --release -p dexter-bench --bin bench-fleet [ROUND_TRIPS]`
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use dexter_fleet::protocol::{self, Commands, SCHEMA, Status, WireCommand};
+use dexter_fleet::zenoh::Wait;
+
+const ROBOTS: usize = 50;
+const MISSION: &str = "bench";
+
+fn main() {
+    let trips: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5000);
+    println!("fleet link, loopback, {ROBOTS} agents, {trips} round trips");
+    let zenoh = zenoh_round_trips(trips);
+    let tcp = tcp_round_trips(trips, zenoh.1);
+    let (z, t) = (summary(&zenoh.0), summary(&tcp));
+    println!("  {:<28} {:>9} {:>9} {:>9}", "", "p50 ms", "p99 ms", "max ms");
+    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "zenoh commands -> status", z[0], z[1], z[2]);
+    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "tcp echo (baseline)", t[0], t[1], t[2]);
+    println!("  ratio zenoh / tcp: p50 {:.1}x, p99 {:.1}x (target p99 < 5 ms)", z[0] / t[0], z[1] / t[1]);
+    scenario_i();
+}
+
+/// p50, p99 and worst, in ms.
+fn summary(samples: &[f64]) -> [f64; 3] {
+    let mut sorted = samples.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    [at(0.5), at(0.99), *sorted.last().unwrap()]
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Round-trip times (ms) and the size of the command message.
+fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let planner = dexter_fleet::open_session(std::slice::from_ref(&endpoint), &[]).unwrap();
+    let status = planner.declare_subscriber(protocol::all_status_key(MISSION)).wait().unwrap();
+    // Each agent answers a command with a status carrying its sequence number.
+    let mut agents = Vec::new();
+    for r in 0..ROBOTS {
+        let session = dexter_fleet::open_session(&[], std::slice::from_ref(&endpoint)).unwrap();
+        let robot = format!("robot_{r}");
+        let reply = session.clone();
+        let key = protocol::status_key(MISSION, &robot);
+        let name = robot.clone();
+        let subscriber = session
+            .declare_subscriber(protocol::commands_key(MISSION, &robot))
+            .callback(move |sample| {
+                let Ok(commands) = protocol::decode::<Commands>(&sample.payload().to_bytes()) else { return };
+                let status = Status {
+                    schema: SCHEMA.into(),
+                    run: commands.run,
+                    robot: name.clone(),
+                    time: commands.seq as f64,
+                    pose: [0.0, 0.0],
+                    subtasks: Vec::new(),
+                    detections: Vec::new(),
+                    failed: false,
+                    refused: None,
+                };
+                let _ = reply.put(key.clone(), protocol::encode(&status)).wait();
+            })
+            .wait()
+            .unwrap();
+        agents.push((session, subscriber));
+    }
+    let message = |seq: u64| Commands {
+        schema: SCHEMA.into(),
+        run: "bench".into(),
+        seq,
+        time: 0.0,
+        commands: vec![
+            WireCommand::MoveTo { x: 12.5, y: -3.0 },
+            WireCommand::Start { subtask: "fly:s1".into() },
+        ],
+    };
+    let size = protocol::encode(&message(0)).len();
+    // Until every agent answers (the routes are set up).
+    let mut seq = 0u64;
+    for r in 0..ROBOTS {
+        loop {
+            seq += 1;
+            planner
+                .put(protocol::commands_key(MISSION, &format!("robot_{r}")), protocol::encode(&message(seq)))
+                .wait()
+                .unwrap();
+            if wait_for(&status, seq, Duration::from_millis(200)) {
+                break;
+            }
+        }
+    }
+    let mut times = Vec::with_capacity(trips);
+    for i in 0..trips {
+        seq += 1;
+        let key = protocol::commands_key(MISSION, &format!("robot_{}", i % ROBOTS));
+        let sent = Instant::now();
+        planner.put(key, protocol::encode(&message(seq))).wait().unwrap();
+        assert!(wait_for(&status, seq, Duration::from_secs(5)), "no answer to command {seq}");
+        times.push(sent.elapsed().as_secs_f64() * 1000.0);
+    }
+    (times, size)
+}
+
+fn wait_for(
+    status: &dexter_fleet::zenoh::pubsub::Subscriber<
+        dexter_fleet::zenoh::handlers::FifoChannelHandler<dexter_fleet::zenoh::sample::Sample>,
+    >,
+    seq: u64,
+    limit: Duration,
+) -> bool {
+    let until = Instant::now() + limit;
+    while let Some(left) = until.checked_duration_since(Instant::now()) {
+        match status.recv_timeout(left) {
+            Ok(Some(sample)) => {
+                if protocol::decode::<Status>(&sample.payload().to_bytes())
+                    .is_ok_and(|s| s.time == seq as f64)
+                {
+                    return true;
+                }
+            }
+            _ => return false,
+        }
+    }
+    false
+}
+
+/// A TCP echo of `size` bytes on loopback, round-trip times (ms).
+fn tcp_round_trips(trips: usize, size: usize) -> Vec<f64> {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = listener.local_addr().unwrap();
+    let echo = std::thread::spawn(move || {
+        let (mut stream, _) = listener.accept().unwrap();
+        stream.set_nodelay(true).unwrap();
+        let mut buffer = vec![0u8; size];
+        while stream.read_exact(&mut buffer).is_ok() {
+            if stream.write_all(&buffer).is_err() {
+                break;
+            }
+        }
+    });
+    let mut stream = TcpStream::connect(address).unwrap();
+    stream.set_nodelay(true).unwrap();
+    let payload = vec![b'x'; size];
+    let mut back = vec![0u8; size];
+    let mut times = Vec::with_capacity(trips);
+    for _ in 0..trips {
+        let sent = Instant::now();
+        stream.write_all(&payload).unwrap();
+        stream.read_exact(&mut back).unwrap();
+        times.push(sent.elapsed().as_secs_f64() * 1000.0);
+    }
+    drop(stream);
+    echo.join().unwrap();
+    times
+}
+
+fn dexterc() -> PathBuf {
+    let exe = std::env::current_exe().expect("the bench knows where it is");
+    let path = exe.with_file_name("dexterc");
+    if !path.exists() {
+        eprintln!("bench-fleet: no `{}`: build it first (`cargo build --release`)", path.display());
+        std::process::exit(2);
+    }
+    path
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(dexterc())
+        .current_dir(root())
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Wall seconds of a run, and its metrics.
+fn timed_run(extra: &[&str], metrics: &Path) -> (f64, serde_json::Value) {
+    let began = Instant::now();
+    let mut args = vec![
+        "run",
+        "missions/industrial_emergency.dx",
+        "--seed",
+        "7",
+        "--metrics",
+        metrics.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let status = spawn(&args).wait().unwrap();
+    let wall = began.elapsed().as_secs_f64();
+    let metrics = std::fs::read_to_string(metrics).ok().and_then(|t| serde_json::from_str(&t).ok());
+    if !status.success() {
+        eprintln!("bench-fleet: dexterc run {} ended with {status}", extra.join(" "));
+    }
+    (wall, metrics.unwrap_or_default())
+}
+
+fn scenario_i() {
+    let dir = std::env::temp_dir().join(format!("dexter-bench-fleet-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let metrics = dir.join("metrics.json");
+    let pace = "25";
+    let (fast, _) = timed_run(&[], &metrics);
+    let (sim, sim_metrics) = timed_run(&["--pace", pace, "--plan-time", "0.05"], &metrics);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let groups: [&[&str]; 3] = [
+        &["manipulation_uav_1", "suppression_uav_1", "transport_ugv_1", "firefighting_ugv_1"],
+        &["manipulation_uav_2", "transport_ugv_2"],
+        &["suppression_uav_2", "firefighting_ugv_2"],
+    ];
+    let mut agents: Vec<Child> = groups
+        .iter()
+        .map(|robots| {
+            let mut args = vec!["robot", "--connect", &endpoint];
+            for robot in *robots {
+                args.extend(["--id", robot]);
+            }
+            spawn(&args)
+        })
+        .collect();
+    let (fleet, fleet_metrics) = timed_run(
+        &[
+            "--pace",
+            pace,
+            "--plan-time",
+            "0.05",
+            "--fleet",
+            "zenoh",
+            "--listen",
+            &endpoint,
+            "--join-timeout",
+            "30",
+        ],
+        &metrics,
+    );
+    for agent in &mut agents {
+        let _ = agent.kill();
+        let _ = agent.wait();
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let line = |what: &str, wall: f64, m: &serde_json::Value| {
+        println!(
+            "  {what:<36} {wall:>7.2} s wall, {:>4.0} s simulated, {}/{} tasks",
+            m["sim_time_s"].as_f64().unwrap_or(0.0),
+            m["tasks_completed"],
+            m["tasks_known"]
+        );
+    };
+    println!("scenario I");
+    println!("  {:<36} {fast:>7.2} s wall", "simulator, as fast as it goes");
+    line(&format!("simulator, pace {pace}"), sim, &sim_metrics);
+    line(&format!("three agents over zenoh, pace {pace}"), fleet, &fleet_metrics);
+    println!("  ratio agents / simulator at the same pace: {:.2}x", fleet / sim);
+}

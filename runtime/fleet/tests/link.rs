@@ -1,0 +1,147 @@
+//! The fleet link in one process: a planner-side `ZenohFleet` and an agent
+//! thread over loopback, the agent's world a toy one. A robot nobody serves
+//! fails at the start; commands reach the agent's world, its poses and
+//! subtask reports come back; a robot's failure in the agent's world is
+//! reported once; a robot not in the fleet is refused.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use dexter_fleet::agent::{self, AgentOptions};
+use dexter_fleet::link::{FleetOptions, ZenohFleet};
+use dexter_runtime::run::world::{
+    Command, CommandKind, Observations, Saved, SubtaskState, SubtaskStatus, World, WorldError,
+};
+
+/// Robots jump to where they are sent; a subtask takes 2 s; `b` fails at 5 s.
+struct Toy {
+    time: f64,
+    poses: BTreeMap<String, [f64; 2]>,
+    running: Vec<(String, String, f64)>,
+    failed: bool,
+}
+
+impl World for Toy {
+    fn apply(&mut self, commands: &[Command]) -> Result<(), WorldError> {
+        for c in commands {
+            match &c.kind {
+                CommandKind::MoveTo(at) => {
+                    self.poses.insert(c.robot.clone(), *at);
+                }
+                CommandKind::Start(name) if name.starts_with("fly:") => {
+                    self.running.push((c.robot.clone(), name.clone(), self.time));
+                }
+                CommandKind::Start(name) => return Err(WorldError::Refused(format!("no skill for {name}"))),
+                CommandKind::Stop => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, dt: f64) -> Result<Observations, WorldError> {
+        self.time += dt;
+        let mut o = Observations { time: self.time, ..Observations::default() };
+        o.poses = self.poses.iter().map(|(r, p)| (r.clone(), *p)).collect();
+        let now = self.time;
+        self.running.retain(|(robot, name, start)| {
+            let done = now - start >= 2.0;
+            let state = if done { SubtaskState::Done } else { SubtaskState::Running };
+            o.subtasks.push(SubtaskStatus { robot: robot.clone(), name: name.clone(), state, delay: 0.0 });
+            !done
+        });
+        if self.time >= 5.0 && !self.failed {
+            self.failed = true;
+            o.failures.push("b".into());
+        }
+        Ok(o)
+    }
+
+    fn save(&mut self) -> Result<Saved, WorldError> {
+        Ok(Saved { version: "toy".into(), data: Vec::new() })
+    }
+
+    fn restore(&mut self, _: &Saved) -> Result<(), WorldError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let stop = Arc::new(AtomicBool::new(false));
+    let agent = {
+        let (stop, endpoint) = (stop.clone(), endpoint.clone());
+        std::thread::spawn(move || {
+            let options = AgentOptions {
+                robots: vec!["a".into(), "b".into()],
+                mission: Some("toy".into()),
+                listen: Vec::new(),
+                connect: vec![endpoint],
+                tick: Duration::from_millis(10),
+            };
+            let mut open = |_: &serde_json::Value| -> Result<Box<dyn World>, String> {
+                Ok(Box::new(Toy { time: 0.0, poses: BTreeMap::new(), running: Vec::new(), failed: false }))
+            };
+            agent::serve(&options, &mut open, &mut |_| {}, &|| stop.load(Ordering::SeqCst))
+        })
+    };
+    let mut joined = Vec::new();
+    let mut fleet = ZenohFleet::start(
+        FleetOptions {
+            mission: "toy".into(),
+            robots: vec!["a".into(), "b".into(), "c".into()],
+            pace: 20.0,
+            scenario: serde_json::json!({}),
+            join_timeout: Duration::from_secs(3),
+            listen: vec![endpoint],
+            connect: Vec::new(),
+        },
+        &mut |line| joined.push(line.to_string()),
+    )
+    .unwrap();
+    assert_eq!(joined.len(), 2, "{joined:?}");
+    let notes = fleet.maintain();
+    assert!(notes.iter().any(|n| n.contains("c has no agent")), "{notes:?}");
+    let first = fleet.step(0.5).unwrap();
+    assert_eq!(first.failures, ["c"]);
+    assert!(matches!(
+        fleet.apply(&[Command { robot: "z".into(), kind: CommandKind::Stop }]),
+        Err(WorldError::Refused(_))
+    ));
+    let go = |robot: &str, kind| Command { robot: robot.into(), kind };
+    fleet
+        .apply(&[
+            go("a", CommandKind::MoveTo([3.0, 4.0])),
+            go("a", CommandKind::Start("fly:s1".into())),
+            go("b", CommandKind::Start("swim:s2".into())),
+            go("c", CommandKind::Start("fly:s3".into())),
+        ])
+        .unwrap();
+    let (mut done, mut refused, mut failures, mut pose) = (false, false, Vec::new(), None);
+    let mut time = first.time;
+    while time < 9.0 {
+        let o = fleet.step(0.5).unwrap();
+        time = o.time;
+        for s in &o.subtasks {
+            done |= s.robot == "a" && s.name == "fly:s1" && s.state == SubtaskState::Done;
+            refused |= s.robot == "b" && s.name == "swim:s2" && s.state == SubtaskState::Failed;
+        }
+        failures.extend(o.failures);
+        if let Some((_, p)) = o.poses.iter().find(|(r, _)| r == "a") {
+            pose = Some(*p);
+        }
+    }
+    assert!(done, "a's subtask never finished");
+    assert!(refused, "b's refused start was not reported as failed");
+    assert_eq!(failures, ["b"], "b fails once, at 5 s in the agent's world");
+    assert_eq!(pose, Some([3.0, 4.0]));
+    let notes = fleet.maintain();
+    assert!(notes.iter().any(|n| n.contains("b refused a command")), "{notes:?}");
+    let saved = fleet.save().unwrap();
+    assert!(fleet.restore(&saved).is_err(), "a fleet cannot be restored");
+    stop.store(true, Ordering::SeqCst);
+    agent.join().unwrap().unwrap();
+}

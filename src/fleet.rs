@@ -1,0 +1,116 @@
+//! The fleet link in the CLI: `dexterc run --fleet zenoh` (the run's world
+//! is the robots' agents on the network) and `dexterc robot` (an agent that
+//! plays its robots in a simulator of its own).
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use dexter_fleet::agent::{self, AgentOptions};
+use dexter_fleet::link::{FleetOptions, ZenohFleet};
+use dexter_runtime::run::world::World;
+
+use crate::run::LinkArgs;
+
+/// Where the planner listens unless told otherwise, and where agents connect.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// The planner's side: waits for the agents, then is the run's world.
+pub fn open(
+    link: &LinkArgs,
+    mission: &str,
+    robots: Vec<String>,
+    pace: f64,
+    scenario: &str,
+    quiet: bool,
+) -> Result<Box<dyn World>, String> {
+    if !(link.join_timeout.is_finite() && link.join_timeout >= 0.0) {
+        return Err("--join-timeout must be a non-negative number of seconds".into());
+    }
+    let scenario: serde_json::Value =
+        serde_json::from_str(scenario).map_err(|e| format!("the scenario is not JSON: {e}"))?;
+    let listen = if link.listen.is_empty() && link.connect.is_empty() {
+        vec![DEFAULT_ENDPOINT.into()]
+    } else {
+        link.listen.clone()
+    };
+    if !quiet {
+        eprintln!(
+            "fleet: mission `{mission}` on {}, waiting up to {:.0} s for {} robots",
+            listen.iter().chain(&link.connect).cloned().collect::<Vec<_>>().join(", "),
+            link.join_timeout,
+            robots.len()
+        );
+    }
+    let options = FleetOptions {
+        mission: mission.to_string(),
+        robots,
+        pace,
+        scenario,
+        join_timeout: Duration::from_secs_f64(link.join_timeout),
+        listen,
+        connect: link.connect.clone(),
+    };
+    let fleet = ZenohFleet::start(options, &mut |line| {
+        if !quiet {
+            eprintln!("fleet: {line}");
+        }
+    })?;
+    Ok(Box::new(fleet))
+}
+
+/// What `dexterc robot` was asked.
+pub struct RobotArgs<'a> {
+    pub ids: &'a [String],
+    pub mission: Option<&'a str>,
+    pub connect: &'a [String],
+    pub listen: &'a [String],
+    pub sim: &'a str,
+}
+
+/// Exit codes: 0 stopped by a signal (Ctrl-C), 2 unusable options or no
+/// session.
+pub fn robot(args: &RobotArgs) -> ExitCode {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let runtime = match tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_io().build() {
+        Ok(runtime) => runtime,
+        Err(e) => {
+            eprintln!("error: cannot start the runtime: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    runtime.spawn(async move {
+        while tokio::signal::ctrl_c().await.is_ok() {
+            if flag.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        }
+    });
+    let connect = if args.connect.is_empty() && args.listen.is_empty() {
+        vec![DEFAULT_ENDPOINT.to_string()]
+    } else {
+        args.connect.to_vec()
+    };
+    let options = AgentOptions {
+        robots: args.ids.to_vec(),
+        mission: args.mission.map(str::to_string),
+        listen: args.listen.to_vec(),
+        connect,
+        tick: Duration::from_millis(20),
+    };
+    let sim = args.sim.to_string();
+    let mut open_world = |scenario: &serde_json::Value| -> Result<Box<dyn World>, String> {
+        let world = crate::run::SimWorld::open(&sim, &scenario.to_string(), 0.0)?;
+        Ok(Box::new(world) as Box<dyn World>)
+    };
+    let mut log = |line: &str| eprintln!("agent: {line}");
+    match agent::serve(&options, &mut open_world, &mut log, &|| stop.load(Ordering::SeqCst)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,279 @@
+//! End-to-end tests of the fleet link on loopback: `dexterc run --fleet
+//! zenoh` as the planner and `dexterc robot` agents as separate processes,
+//! each agent playing its robots in a simulator of its own. Scenario I to
+//! the end with three agents; an agent killed with SIGKILL mid-mission,
+//! its robots lost and their work done by the others; malformed and
+//! old-version messages dropped with a log line; a planner restarted while
+//! the agents stay up.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const INDUSTRIAL: &str = "missions/industrial_emergency.dx";
+
+/// Three agents: each robot type has one robot on the first, so killing
+/// the last leaves a robot of every type.
+const AGENTS: [&[&str]; 3] = [
+    &["manipulation_uav_1", "suppression_uav_1", "transport_ugv_1", "firefighting_ugv_1"],
+    &["manipulation_uav_2", "transport_ugv_2"],
+    &["suppression_uav_2", "firefighting_ugv_2"],
+];
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dexterc-fleet-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A port nothing listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A `dexterc` process whose stderr goes to a file in `dir`.
+fn spawn(dir: &Path, name: &str, args: &[&str]) -> Child {
+    let stderr = std::fs::File::create(dir.join(format!("{name}.stderr"))).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .current_dir(root())
+        .args(args)
+        .env("NO_COLOR", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
+fn agent(dir: &Path, name: &str, port: u16, robots: &[&str]) -> Child {
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut args = vec!["robot", "--connect", &endpoint];
+    for robot in robots {
+        args.extend(["--id", robot]);
+    }
+    spawn(dir, name, &args)
+}
+
+fn planner(dir: &Path, name: &str, port: u16) -> Child {
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let log = dir.join(format!("{name}.jsonl"));
+    let metrics = dir.join(format!("{name}.metrics.json"));
+    spawn(
+        dir,
+        name,
+        &[
+            "run",
+            INDUSTRIAL,
+            "--seed",
+            "7",
+            "--fleet",
+            "zenoh",
+            "--listen",
+            &endpoint,
+            "--pace",
+            "25",
+            "--plan-time",
+            "0.05",
+            "--join-timeout",
+            "30",
+            "--log",
+            log.to_str().unwrap(),
+            "--metrics",
+            metrics.to_str().unwrap(),
+        ],
+    )
+}
+
+/// Waits for a process to end, at most `limit`; kills it past that.
+fn finish(child: &mut Child, limit: Duration, what: &str, dir: &Path) -> std::process::ExitStatus {
+    let began = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if began.elapsed() > limit {
+            let _ = child.kill();
+            panic!("{what} did not finish in {limit:?}; stderr files in {}", dir.display());
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn entries(log: &Path) -> Vec<Value> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// Waits until the log being written reaches simulated time `t`.
+fn wait_until(log: &Path, t: f64) {
+    let waited = Instant::now();
+    while !entries(log).iter().any(|e| e["t"].as_f64().is_some_and(|x| x >= t)) {
+        assert!(waited.elapsed() < Duration::from_secs(90), "the run did not reach {t} s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn stderr_of(dir: &Path, name: &str) -> String {
+    std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default()
+}
+
+fn metrics(dir: &Path, name: &str) -> Value {
+    let path = dir.join(format!("{name}.metrics.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!("no metrics ({e}); planner said:\n{}", stderr_of(dir, name));
+    });
+    serde_json::from_str(&text).unwrap()
+}
+
+/// Subtasks started on `robot` at or after `t`.
+fn started_on(log: &[Value], robot: &str, t: f64) -> Vec<String> {
+    log.iter()
+        .filter(|e| e["entry"] == "subtask" && e["state"] == "started" && e["robot"] == robot)
+        .filter(|e| e["t"].as_f64().unwrap() >= t)
+        .map(|e| e["subtask"].as_str().unwrap().to_string())
+        .collect()
+}
+
+fn failure_time(log: &[Value], robot: &str) -> Option<f64> {
+    log.iter().find_map(|e| {
+        let failed = e["entry"] == "events"
+            && e["events"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|ev| ev["kind"] == "robot failure" && ev["what"] == robot);
+        failed.then(|| e["t"].as_f64().unwrap())
+    })
+}
+
+struct Agents(Vec<Child>);
+
+impl Drop for Agents {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+#[test]
+fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
+    let dir = scratch("three");
+    let port = free_port();
+    let mut run = planner(&dir, "planner", port);
+    let _agents = Agents(
+        AGENTS
+            .iter()
+            .enumerate()
+            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
+            .collect(),
+    );
+    let log = dir.join("planner.jsonl");
+    wait_until(&log, 20.0);
+    // A stranger on the link: garbage, an old schema, a message about another robot.
+    let session = dexter_fleet::open_session(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
+    let key = "dexter/industrial_emergency/robot/transport_ugv_1/status";
+    {
+        use dexter_fleet::zenoh::Wait;
+        session.put(key, "{not json").wait().unwrap();
+        session.put(key, r#"{"schema":"dexter-fleet/0","run":"x"}"#).wait().unwrap();
+    }
+    let status = finish(&mut run, Duration::from_secs(150), "the planner", &dir);
+    let planner = stderr_of(&dir, "planner");
+    assert!(status.success(), "{planner}");
+    let metrics = metrics(&dir, "planner");
+    assert_eq!(metrics["success"], true, "{metrics:#}");
+    assert_eq!(metrics["tasks_completed"], metrics["tasks_known"]);
+    let log = entries(&log);
+    let world: Vec<&str> =
+        log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
+    assert!(world.iter().any(|m| m.contains(key) && m.contains("not JSON")), "{world:?}");
+    assert!(world.iter().any(|m| m.contains("schema `dexter-fleet/0`")), "{world:?}");
+    // Every robot did its part through its agent; the scenario's failure
+    // came from the agent's own world.
+    for robots in AGENTS {
+        assert!(robots.iter().any(|r| !started_on(&log, r, 0.0).is_empty()), "{robots:?} did nothing");
+    }
+    let lost = failure_time(&log, "firefighting_ugv_2").expect("the scenario fails a robot");
+    assert!((95.0..=110.0).contains(&lost), "lost at {lost}");
+    assert!(started_on(&log, "firefighting_ugv_2", lost).is_empty());
+    assert!(planner.contains("fleet: manipulation_uav_1 joined"), "{planner}");
+    assert!(planner.contains("mission accomplished"), "{planner}");
+}
+
+#[test]
+fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
+    let dir = scratch("kill");
+    let port = free_port();
+    let mut run = planner(&dir, "planner", port);
+    let mut agents = Agents(
+        AGENTS
+            .iter()
+            .enumerate()
+            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
+            .collect(),
+    );
+    let log = dir.join("planner.jsonl");
+    wait_until(&log, 40.0);
+    // SIGKILL: no goodbye; the planner learns of it from the liveliness tokens.
+    agents.0[2].kill().unwrap();
+    agents.0[2].wait().unwrap();
+    let status = finish(&mut run, Duration::from_secs(150), "the planner", &dir);
+    let planner = stderr_of(&dir, "planner");
+    assert!(status.success(), "{planner}");
+    let metrics = metrics(&dir, "planner");
+    assert_eq!(metrics["success"], true, "{metrics:#}");
+    let log = entries(&log);
+    let lost = failure_time(&log, "suppression_uav_2").expect("the killed agent's robot fails");
+    assert!(lost >= 40.0, "lost at {lost}");
+    let failed: Vec<&str> =
+        metrics["robots_failed"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+    assert!(failed.contains(&"suppression_uav_2") && failed.contains(&"firefighting_ugv_2"), "{failed:?}");
+    for robot in AGENTS[2] {
+        assert!(started_on(&log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
+    }
+    let world: Vec<&str> =
+        log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
+    assert!(world.iter().any(|m| m.contains("suppression_uav_2's agent is gone")), "{world:?}");
+}
+
+#[test]
+fn a_restarted_planner_finds_the_agents_again() {
+    let dir = scratch("restart");
+    let port = free_port();
+    let _agents = Agents(
+        AGENTS
+            .iter()
+            .enumerate()
+            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
+            .collect(),
+    );
+    let mut first = planner(&dir, "first", port);
+    wait_until(&dir.join("first.jsonl"), 30.0);
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let mut second = planner(&dir, "second", port);
+    let status = finish(&mut second, Duration::from_secs(150), "the second planner", &dir);
+    let planner = stderr_of(&dir, "second");
+    assert!(status.success(), "{planner}");
+    assert_eq!(metrics(&dir, "second")["success"], true);
+    // Every agent joined the new run, and none of its robots was taken for lost.
+    for i in 0..AGENTS.len() {
+        let agent = stderr_of(&dir, &format!("agent{i}"));
+        assert_eq!(agent.matches("joined run").count(), 2, "{agent}");
+    }
+    let log = entries(&dir.join("second.jsonl"));
+    let lost: Vec<&str> =
+        AGENTS.iter().flat_map(|a| a.iter()).copied().filter(|r| failure_time(&log, r).is_some()).collect();
+    assert_eq!(lost, ["firefighting_ugv_2"], "only the scenario's own failure");
+}

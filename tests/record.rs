@@ -1,0 +1,146 @@
+//! End-to-end tests of run recordings: `dexterc run --record FILE.mcap` on
+//! scenario I, read back here with the `mcap` crate (every channel there,
+//! Foxglove's scene messages well formed, the run log whole), and
+//! `dexterc explain` on the recording, whole and cut short.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use serde_json::Value;
+
+mod common;
+
+fn dexterc(args: &[&str]) -> Output {
+    common::dexterc_in(Path::new(env!("CARGO_MANIFEST_DIR")), args, &[])
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dexterc-record-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn a_recording_holds_every_channel_and_explains_like_the_log() {
+    let dir = scratch("scenario-i");
+    let (log, recording) = (dir.join("run.jsonl"), dir.join("run.mcap"));
+    let out = dexterc(&[
+        "run",
+        "missions/industrial_emergency.dx",
+        "--seed",
+        "7",
+        "--log",
+        log.to_str().unwrap(),
+        "--record",
+        recording.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bytes = std::fs::read(&recording).unwrap();
+    let mut topics: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, String> = BTreeMap::new();
+    let mut last_time = 0;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        assert_eq!(message.channel.message_encoding, "json");
+        let schema = message.channel.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema");
+        serde_json::from_slice::<Value>(&schema.data).expect("the schema is JSON");
+        schemas.insert(message.channel.topic.clone(), schema.name.clone());
+        assert!(message.log_time >= last_time || message.channel.topic == "/dexter/task_dag");
+        last_time = last_time.max(message.log_time);
+        topics
+            .entry(message.channel.topic.clone())
+            .or_default()
+            .push(serde_json::from_slice(&message.data).unwrap());
+    }
+    for topic in [
+        "/dexter/log",
+        "/dexter/events",
+        "/dexter/task_dag",
+        "/dexter/layered_dag",
+        "/dexter/metrics",
+        "/scene",
+    ] {
+        assert!(topics.contains_key(topic), "no {topic} in {:?}", topics.keys());
+    }
+    assert_eq!(schemas["/scene"], "foxglove.SceneUpdate");
+    // The run log, entry for entry.
+    let lines: Vec<Value> =
+        std::fs::read_to_string(&log).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(topics["/dexter/log"], lines);
+    assert_eq!(topics["/dexter/metrics"].last().unwrap(), &lines.last().unwrap()["metrics"]);
+    // A plan channel per robot that was given work.
+    let planned: BTreeSet<&str> = lines
+        .iter()
+        .filter_map(|e| e["plan"]["robots"].as_array())
+        .flatten()
+        .map(|r| r["robot"].as_str().unwrap())
+        .collect();
+    assert!(planned.len() >= 6, "{planned:?}");
+    for robot in &planned {
+        assert!(topics.contains_key(&format!("/dexter/plan/{robot}")), "no plan channel for {robot}");
+    }
+    // The scene: every robot as an entity, the features found, a path per robot.
+    let last_scene = topics["/scene"].last().unwrap();
+    let ids: BTreeSet<&str> =
+        last_scene["entities"].as_array().unwrap().iter().map(|e| e["id"].as_str().unwrap()).collect();
+    for robot in lines[0]["robots"].as_array().unwrap() {
+        let robot = robot.as_str().unwrap();
+        assert!(ids.contains(format!("robot/{robot}").as_str()), "{robot} missing from {ids:?}");
+        assert!(ids.contains(format!("path/{robot}").as_str()));
+    }
+    for feature in ["fire_a", "fire_b", "victim_a", "leak_a", "sand_heap_a"] {
+        assert!(ids.contains(format!("feature/{feature}").as_str()), "{feature} missing from {ids:?}");
+    }
+    let lost = last_scene["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "robot/firefighting_ugv_2")
+        .unwrap();
+    assert!(lost["metadata"].as_array().unwrap().iter().any(|m| m["key"] == "state" && m["value"] == "lost"));
+    for entity in last_scene["entities"].as_array().unwrap() {
+        assert_eq!(entity["frame_id"], "map");
+        for cube in entity["cubes"].as_array().unwrap() {
+            assert!(cube["pose"]["position"]["x"].is_f64() && cube["size"]["x"].as_f64().unwrap() > 0.0);
+        }
+    }
+    // The robots move: some robot's pose differs between the first and last scene.
+    let pose = |scene: &Value, id: &str| {
+        scene["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == id)
+            .map(|e| e["cubes"][0]["pose"]["position"].clone())
+    };
+    let first_scene = &topics["/scene"][0];
+    assert!(
+        ids.iter()
+            .filter(|id| id.starts_with("robot/"))
+            .any(|id| pose(first_scene, id) != pose(last_scene, id)),
+        "nobody moved"
+    );
+    // explain reads the recording as it reads the log.
+    let from_log = dexterc(&["explain", log.to_str().unwrap()]);
+    let from_recording = dexterc(&["explain", recording.to_str().unwrap()]);
+    assert!(from_recording.status.success(), "{}", text(&from_recording.stderr));
+    assert_eq!(text(&from_recording.stdout), text(&from_log.stdout));
+    // Cut short (the run killed while writing), it still explains, with a note.
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let shown = dexterc(&["explain", cut.to_str().unwrap()]);
+    assert!(shown.status.success(), "{}", text(&shown.stderr));
+    assert!(text(&shown.stdout).contains("what each robot did"));
+    assert!(text(&shown.stderr).contains("the recording ends early"), "{}", text(&shown.stderr));
+    // Not a recording at all.
+    std::fs::write(&cut, b"\x89MCAP0\r\nnonsense").unwrap();
+    let shown = dexterc(&["explain", cut.to_str().unwrap()]);
+    assert_eq!(shown.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
