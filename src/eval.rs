@@ -130,6 +130,7 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
                     quiet: true,
                     link: None,
                     record: None,
+                    live: None,
                 };
                 match execute(model, sources, &run) {
                     Ok(metrics) => runs.push(metrics),

@@ -25,8 +25,8 @@ pub fn open(
     scenario: &str,
     quiet: bool,
 ) -> Result<Box<dyn World>, String> {
-    if !(link.join_timeout.is_finite() && link.join_timeout >= 0.0) {
-        return Err("--join-timeout must be a non-negative number of seconds".into());
+    if !(link.join_timeout.is_finite() && (0.0..=86_400.0).contains(&link.join_timeout)) {
+        return Err("--join-timeout must be a number of seconds from 0 to 86400".into());
     }
     let scenario: serde_json::Value =
         serde_json::from_str(scenario).map_err(|e| format!("the scenario is not JSON: {e}"))?;

@@ -14,6 +14,8 @@ mod explain;
 #[cfg(feature = "fleet")]
 mod fleet;
 mod fmt;
+#[cfg(feature = "record")]
+mod live;
 mod plan;
 mod plugin;
 #[cfg(feature = "record")]
@@ -39,6 +41,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once per process: the size of `run`'s options costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Check .dx files and report every mistake.
@@ -199,7 +203,8 @@ enum Command {
         /// Seconds the scheduler may search per re-plan.
         #[arg(long, default_value_t = 0.2)]
         plan_time: f64,
-        /// Simulated seconds per wall-clock second (0: as fast as it goes).
+        /// Simulated seconds per wall-clock second (0: as fast as it goes; with `--fleet zenoh`
+        /// the fleet runs in real time: 1 unless given).
         #[arg(long, default_value_t = 0.0)]
         pace: f64,
         /// Write the run log (JSON lines) here, as the run goes.
@@ -211,6 +216,9 @@ enum Command {
         /// Record the run as MCAP here (Foxglove opens it; `dexterc explain` reads it).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Serve the run live to Foxglove (its WebSocket protocol) on this address.
+        #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "HOST:PORT")]
+        live: Option<String>,
         /// `sim` (the simulator plays every robot) or `zenoh` (the robots are agents on the
         /// network: `dexterc robot`).
         #[arg(long, value_enum, default_value = "sim")]
@@ -223,8 +231,8 @@ enum Command {
         connect: Vec<String>,
         /// With `--fleet zenoh`: seconds to wait for every robot's agent; robots without one
         /// then count as failed.
-        #[arg(long, default_value_t = 30.0)]
-        join_timeout: f64,
+        #[arg(long)]
+        join_timeout: Option<f64>,
         /// Baseline: the greedy list schedule instead of the optimiser.
         #[arg(long, hide = true)]
         greedy: bool,
@@ -392,6 +400,7 @@ fn main() -> ExitCode {
             log,
             metrics,
             record,
+            live,
             fleet,
             listen,
             connect,
@@ -399,6 +408,13 @@ fn main() -> ExitCode {
             greedy,
             generate_every_event,
         } => {
+            if fleet != FleetKind::Zenoh
+                && (!listen.is_empty() || !connect.is_empty() || join_timeout.is_some())
+            {
+                eprintln!("error: --listen, --connect and --join-timeout go with --fleet zenoh");
+                return ExitCode::from(2);
+            }
+            let join_timeout = join_timeout.unwrap_or(30.0);
             let link = (fleet == FleetKind::Zenoh).then_some(run::LinkArgs { listen, connect, join_timeout });
             let args = run::RunArgs {
                 mission: &file,
@@ -414,6 +430,7 @@ fn main() -> ExitCode {
                 log: log.as_deref(),
                 metrics: metrics.as_deref(),
                 record: record.as_deref(),
+                live: live.as_deref(),
                 greedy,
                 generate_every_event,
                 quiet: false,

@@ -1,15 +1,17 @@
 //! Run recordings as MCAP (`dexterc run --record FILE.mcap`), which
-//! Foxglove opens: the map as `foxglove.SceneUpdate` messages (robots,
+//! Foxglove opens, and the same channels served live (`--live`): the map as `foxglove.SceneUpdate` messages (robots,
 //! features found, each robot's planned path), each robot's plan, the task
 //! DAG and the layered DAG, the events and the metrics, all JSON-encoded,
 //! and the whole run log on `/dexter/log`, from which `dexterc explain`
 //! reads a recording back. Message times are simulated time.
 //!
-//! The file is written without chunks, record by record, so a run killed
-//! midway leaves a recording that reads up to where it stopped.
+//! The scene carries what changed since the last one, and the whole map
+//! once a simulated minute. The file is written in uncompressed chunks of
+//! 1 MiB, indexed; a run killed midway leaves a recording that reads up to
+//! its last whole chunk.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
@@ -26,7 +28,10 @@ const FRAME: &str = "map";
 
 /// A recording being written.
 pub struct Recorder {
-    writer: mcap::Writer<BufWriter<File>>,
+    /// The MCAP file, when recording to one.
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    /// The live server (`--live`), when serving.
+    live: Option<crate::live::Server>,
     channels: BTreeMap<String, u16>,
     schemas: BTreeMap<&'static str, u16>,
     sequence: u32,
@@ -35,9 +40,13 @@ pub struct Recorder {
     lost: Vec<String>,
     features: BTreeMap<String, (String, [f64; 2])>,
     plans: BTreeMap<String, RobotPlan>,
-    /// Simulated time of the last scene, and whether anything changed since.
+    /// Simulated time of the last scene and of the last whole one; what
+    /// changed since the last (a scene carries only that, and the whole map
+    /// once a minute, so long runs stay small).
     last_scene: f64,
-    changed: bool,
+    last_full: f64,
+    dirty_robots: BTreeSet<String>,
+    dirty_features: BTreeSet<String>,
     now: f64,
     error: Option<String>,
 }
@@ -49,21 +58,33 @@ impl Recorder {
     /// Creates the file. `robots` are (id, type, start); `features` those known
     /// before the run (id, kind, position); `task_dag` the task DAG's JSON.
     pub fn create(
-        path: &Path,
+        path: Option<&Path>,
+        live: Option<crate::live::Server>,
         robots: &[(String, String, [f64; 2])],
         features: &[(String, String, [f64; 2])],
         task_dag: &Value,
     ) -> Result<Recorder, String> {
-        let file = File::create(path).map_err(|e| format!("cannot write `{}`: {e}", path.display()))?;
-        let writer = mcap::WriteOptions::new()
-            .use_chunks(false)
-            .compression(None)
-            .profile("")
-            .library(concat!("dexterc ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(|e| format!("cannot write `{}`: {e}", path.display()))?;
+        let writer = match path {
+            Some(path) => {
+                let file =
+                    File::create(path).map_err(|e| format!("cannot write `{}`: {e}", path.display()))?;
+                // Uncompressed chunks of 1 MiB: an indexed file (Foxglove seeks in it), and a
+                // run killed midway loses only the chunk it was filling.
+                let writer = mcap::WriteOptions::new()
+                    .use_chunks(true)
+                    .chunk_size(Some(1 << 20))
+                    .compression(None)
+                    .profile("")
+                    .library(concat!("dexterc ", env!("CARGO_PKG_VERSION")))
+                    .create(BufWriter::new(file))
+                    .map_err(|e| format!("cannot write `{}`: {e}", path.display()))?;
+                Some(writer)
+            }
+            None => None,
+        };
         let mut recorder = Recorder {
             writer,
+            live,
             channels: BTreeMap::new(),
             schemas: BTreeMap::new(),
             sequence: 0,
@@ -73,12 +94,14 @@ impl Recorder {
             features: features.iter().map(|(id, kind, at)| (id.clone(), (kind.clone(), *at))).collect(),
             plans: BTreeMap::new(),
             last_scene: f64::NEG_INFINITY,
-            changed: true,
+            last_full: f64::NEG_INFINITY,
+            dirty_robots: BTreeSet::new(),
+            dirty_features: BTreeSet::new(),
             now: 0.0,
             error: None,
         };
         recorder.write("/dexter/task_dag", "dexter.TaskDag", 0.0, task_dag);
-        recorder.scene(0.0);
+        recorder.scene(0.0, true);
         Ok(recorder)
     }
 
@@ -103,8 +126,8 @@ impl Recorder {
                         let message = json!({ "t": t, "makespan": plan.makespan, "entries": robot.entries });
                         self.write(&topic, "dexter.RobotPlan", t, &message);
                         self.plans.insert(robot.robot.clone(), robot.clone());
+                        self.dirty_robots.insert(robot.robot.clone());
                     }
-                    self.changed = true;
                 }
             }
             Entry::End { metrics, .. } => {
@@ -114,8 +137,7 @@ impl Recorder {
                     t,
                     &serde_json::to_value(metrics).unwrap_or_default(),
                 );
-                self.changed = true;
-                self.scene(t);
+                self.scene(t, true);
             }
             _ => {}
         }
@@ -128,28 +150,39 @@ impl Recorder {
         self.now = self.now.max(t);
         for (robot, pose) in &observations.poses {
             if self.poses.insert(robot.clone(), *pose) != Some(*pose) {
-                self.changed = true;
+                self.dirty_robots.insert(robot.clone());
             }
         }
         for d in &observations.detections {
             self.features.insert(d.id.clone(), (d.kind.clone(), d.position));
-            self.changed = true;
+            self.dirty_features.insert(d.id.clone());
         }
         for robot in &observations.failures {
             if !self.lost.contains(robot) {
                 self.lost.push(robot.clone());
-                self.changed = true;
+                self.dirty_robots.insert(robot.clone());
             }
         }
-        if self.changed && t - self.last_scene >= 1.0 {
-            self.scene(t);
+        let changed = !self.dirty_robots.is_empty() || !self.dirty_features.is_empty();
+        if t - self.last_full >= 60.0 {
+            self.scene(t, true);
+        } else if changed && t - self.last_scene >= 1.0 {
+            self.scene(t, false);
         }
     }
 
     /// Ends the file (its summary and footer); the first error on the way, if any.
     pub fn finish(mut self) -> Result<(), String> {
-        if let Err(e) = self.writer.finish() {
-            self.error.get_or_insert(e.to_string());
+        if let Some(mut writer) = self.writer.take() {
+            if let Err(e) = writer.finish() {
+                self.error.get_or_insert(mcap_error(&e));
+            }
+            // The footer may still sit in the buffer: flush it and sync, saying what failed.
+            let synced =
+                writer.into_inner().into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_all());
+            if let Err(e) = synced {
+                self.error.get_or_insert(e.to_string());
+            }
         }
         match self.error {
             None => Ok(()),
@@ -157,12 +190,18 @@ impl Recorder {
         }
     }
 
-    fn scene(&mut self, t: f64) {
+    /// The scene: the whole map, or what changed since the last one
+    /// (Foxglove keeps entities until replaced).
+    fn scene(&mut self, t: f64, whole: bool) {
         self.last_scene = t;
-        self.changed = false;
+        if whole {
+            self.last_full = t;
+        }
+        let robots = std::mem::take(&mut self.dirty_robots);
+        let features = std::mem::take(&mut self.dirty_features);
         let stamp = time(t);
         let mut entities = Vec::new();
-        for (robot, pose) in &self.poses {
+        for (robot, pose) in self.poses.iter().filter(|(r, _)| whole || robots.contains(*r)) {
             let kind = self.robot_types.get(robot).map_or("robot", String::as_str);
             let lost = self.lost.contains(robot);
             let colour = if lost { [0.5, 0.5, 0.5, 0.6] } else { palette(kind) };
@@ -196,7 +235,7 @@ impl Recorder {
                 "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
             }));
         }
-        for (id, (kind, at)) in &self.features {
+        for (id, (kind, at)) in self.features.iter().filter(|(f, _)| whole || features.contains(*f)) {
             entities.push(json!({
                 "timestamp": stamp, "frame_id": FRAME, "id": format!("feature/{id}"),
                 "lifetime": time(0.0), "frame_locked": false, "metadata": [{"key": "kind", "value": kind}],
@@ -213,7 +252,7 @@ impl Recorder {
             return;
         }
         if let Err(e) = self.try_write(topic, schema, t, message) {
-            self.error = Some(e.to_string());
+            self.error = Some(mcap_error(&e));
         }
     }
 
@@ -224,32 +263,38 @@ impl Recorder {
         t: f64,
         message: &Value,
     ) -> mcap::McapResult<()> {
-        let schema_id = match self.schemas.get(schema) {
-            Some(&id) => id,
-            None => {
-                let id = self.writer.add_schema(schema, "jsonschema", schema_text(schema).as_bytes())?;
-                self.schemas.insert(schema, id);
-                id
-            }
-        };
-        let channel = match self.channels.get(topic) {
-            Some(&id) => id,
-            None => {
-                let id = self.writer.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
-                self.channels.insert(topic.to_string(), id);
-                id
-            }
-        };
-        self.sequence += 1;
         let nanos = (t.max(0.0) * 1e9) as u64;
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: self.sequence,
-            log_time: nanos,
-            publish_time: nanos,
-        };
         let data = serde_json::to_vec(message).unwrap_or_default();
-        self.writer.write_to_known_channel(&header, &data)
+        if let Some(writer) = self.writer.as_mut() {
+            let schema_id = match self.schemas.get(schema) {
+                Some(&id) => id,
+                None => {
+                    let id = writer.add_schema(schema, "jsonschema", schema_text(schema).as_bytes())?;
+                    self.schemas.insert(schema, id);
+                    id
+                }
+            };
+            let channel = match self.channels.get(topic) {
+                Some(&id) => id,
+                None => {
+                    let id = writer.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+                    self.channels.insert(topic.to_string(), id);
+                    id
+                }
+            };
+            self.sequence += 1;
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: self.sequence,
+                log_time: nanos,
+                publish_time: nanos,
+            };
+            writer.write_to_known_channel(&header, &data)?;
+        }
+        if let Some(live) = self.live.as_mut() {
+            live.send(topic, schema, &schema_text(schema), nanos, data);
+        }
+        Ok(())
     }
 }
 
@@ -283,6 +328,14 @@ impl World for Recorded {
     }
 }
 
+/// An MCAP error with the cause underneath it (the OS's, for I/O).
+fn mcap_error(error: &mcap::McapError) -> String {
+    match error {
+        mcap::McapError::Io(e) => e.to_string(),
+        other => other.to_string(),
+    }
+}
+
 /// The run log in a recording, and whether the file was cut short.
 pub fn read_log(bytes: &[u8]) -> Result<(Vec<Entry>, bool), String> {
     use mcap::read::Options;
@@ -296,6 +349,9 @@ pub fn read_log(bytes: &[u8]) -> Result<(Vec<Entry>, bool), String> {
             Err(_) if !entries.is_empty() => {
                 cut = true;
                 break;
+            }
+            Err(mcap::McapError::UnexpectedEof) => {
+                return Err("the recording was cut off before its run log began".into());
             }
             Err(e) => return Err(format!("not an MCAP recording: {e}")),
         };

@@ -46,6 +46,8 @@ pub struct RunArgs<'a> {
     pub log: Option<&'a Path>,
     /// Write an MCAP recording here.
     pub record: Option<&'a Path>,
+    /// Serve the recording's channels live (Foxglove's WebSocket protocol) on this address.
+    pub live: Option<&'a str>,
     pub metrics: Option<&'a Path>,
     pub greedy: bool,
     pub generate_every_event: bool,
@@ -150,15 +152,10 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         scenario: scenario_path.display().to_string(),
         llm: args.llm.to_string(),
     };
-    let recorder = match args.record {
-        Some(path) => Some(recorder(path, &site, &dag)?),
-        None => None,
-    };
-    if let Some(recorder) = &recorder {
-        world = recorded(world, recorder);
+    if args.record.is_some() && args.record == args.log {
+        return Err((2, "--record and --log name the same file".into()));
     }
-    let requests = scenario.requests.clone();
-    let setup = Setup { model, dag, relations, check, generator, site, options, names, requests };
+    // Every output opened before any is written.
     let mut log = match args.log {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path)
@@ -166,6 +163,15 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         )),
         None => None,
     };
+    let recorder = match (args.record, args.live) {
+        (None, None) => None,
+        (path, live) => Some(recorder(path, live, &site, &dag, args.quiet)?),
+    };
+    if let Some(recorder) = &recorder {
+        world = recorded(world, recorder);
+    }
+    let requests = scenario.requests.clone();
+    let setup = Setup { model, dag, relations, check, generator, site, options, names, requests };
     let mut log_failed = None;
     let terminal = std::io::stderr().is_terminal() && !args.quiet;
     let quiet = args.quiet;
@@ -248,17 +254,43 @@ type Recording = crate::record::Shared;
 type Recording = ();
 
 #[cfg(feature = "record")]
-fn recorder(path: &Path, site: &Site, dag: &dexter_compiler::dag::TaskDag) -> Result<Recording, Failure> {
+fn recorder(
+    path: Option<&Path>,
+    live: Option<&str>,
+    site: &Site,
+    dag: &dexter_compiler::dag::TaskDag,
+    quiet: bool,
+) -> Result<Recording, Failure> {
     let robots: Vec<_> =
         site.robots.iter().map(|r| (r.id.clone(), r.robot_type.clone(), r.position)).collect();
     let features: Vec<_> = site.features.iter().map(|f| (f.id.clone(), f.kind.clone(), f.position)).collect();
-    let recorder =
-        crate::record::Recorder::create(path, &robots, &features, &dag.to_json()).map_err(|e| (2, e))?;
+    let live = match live {
+        Some(address) => {
+            let server = crate::live::Server::start(address).map_err(|e| (2, e))?;
+            if !quiet {
+                eprintln!(
+                    "live: Foxglove WebSocket on ws://{} ({})",
+                    server.address,
+                    crate::live::SUBPROTOCOL
+                );
+            }
+            Some(server)
+        }
+        None => None,
+    };
+    let recorder = crate::record::Recorder::create(path, live, &robots, &features, &dag.to_json())
+        .map_err(|e| (2, e))?;
     Ok(recorder.shared())
 }
 
 #[cfg(not(feature = "record"))]
-fn recorder(_: &Path, _: &Site, _: &dexter_compiler::dag::TaskDag) -> Result<Recording, Failure> {
+fn recorder(
+    _: Option<&Path>,
+    _: Option<&str>,
+    _: &Site,
+    _: &dexter_compiler::dag::TaskDag,
+    _: bool,
+) -> Result<Recording, Failure> {
     Err((2, "this build of dexterc cannot record (it was built without the `record` feature)".into()))
 }
 
@@ -724,6 +756,7 @@ impl World for SimWorld {
                 })
                 .collect(),
             failures: o.failures,
+            refused: Vec::new(),
         })
     }
 

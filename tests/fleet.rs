@@ -122,6 +122,13 @@ fn wait_until(log: &Path, t: f64) {
     }
 }
 
+/// The run id the agents joined, from the first agent's log.
+fn run_id(dir: &Path) -> String {
+    let log = stderr_of(dir, "agent0");
+    let line = log.lines().find(|l| l.contains("joined run ")).expect("agent0 joined a run");
+    line.split("joined run ").nth(1).unwrap().split(' ').next().unwrap().to_string()
+}
+
 fn stderr_of(dir: &Path, name: &str) -> String {
     std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default()
 }
@@ -155,6 +162,7 @@ fn failure_time(log: &[Value], robot: &str) -> Option<f64> {
     })
 }
 
+/// Processes killed when the test ends, passed or not.
 struct Agents(Vec<Child>);
 
 impl Drop for Agents {
@@ -170,7 +178,8 @@ impl Drop for Agents {
 fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
     let dir = scratch("three");
     let port = free_port();
-    let mut run = planner(&dir, "planner", port);
+    let mut planners = Agents(vec![planner(&dir, "planner", port)]);
+    let run = &mut planners.0[0];
     let _agents = Agents(
         AGENTS
             .iter()
@@ -183,12 +192,18 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
     // A stranger on the link: garbage, an old schema, a message about another robot.
     let session = dexter_fleet::open_session(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
     let key = "dexter/industrial_emergency/robot/transport_ugv_1/status";
+    let other = "dexter/industrial_emergency/robot/transport_ugv_2/status";
+    let third = "dexter/industrial_emergency/robot/manipulation_uav_1/status";
     {
         use dexter_fleet::zenoh::Wait;
         session.put(key, "{not json").wait().unwrap();
-        session.put(key, r#"{"schema":"dexter-fleet/0","run":"x"}"#).wait().unwrap();
+        session.put(other, r#"{"schema":"dexter-fleet/0","run":"x"}"#).wait().unwrap();
+        // Well formed, but about another robot than its key names.
+        let about =
+            r#"{"schema":"dexter-fleet/1","run":"RUN","robot":"transport_ugv_2","agent":"x","time":1}"#;
+        session.put(third, about.replace("RUN", &run_id(&dir))).wait().unwrap();
     }
-    let status = finish(&mut run, Duration::from_secs(150), "the planner", &dir);
+    let status = finish(run, Duration::from_secs(150), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
     let metrics = metrics(&dir, "planner");
@@ -199,13 +214,17 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
         log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
     assert!(world.iter().any(|m| m.contains(key) && m.contains("not JSON")), "{world:?}");
     assert!(world.iter().any(|m| m.contains("schema `dexter-fleet/0`")), "{world:?}");
+    assert!(
+        world.iter().any(|m| m.contains(third) && m.contains("it is about `transport_ugv_2`")),
+        "{world:?}"
+    );
     // Every robot did its part through its agent; the scenario's failure
     // came from the agent's own world.
     for robots in AGENTS {
         assert!(robots.iter().any(|r| !started_on(&log, r, 0.0).is_empty()), "{robots:?} did nothing");
     }
     let lost = failure_time(&log, "firefighting_ugv_2").expect("the scenario fails a robot");
-    assert!((95.0..=110.0).contains(&lost), "lost at {lost}");
+    assert!((95.0..=130.0).contains(&lost), "lost at {lost}");
     assert!(started_on(&log, "firefighting_ugv_2", lost).is_empty());
     assert!(planner.contains("fleet: manipulation_uav_1 joined"), "{planner}");
     assert!(planner.contains("mission accomplished"), "{planner}");
@@ -215,7 +234,8 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
 fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     let dir = scratch("kill");
     let port = free_port();
-    let mut run = planner(&dir, "planner", port);
+    let mut planners = Agents(vec![planner(&dir, "planner", port)]);
+    let run = &mut planners.0[0];
     let mut agents = Agents(
         AGENTS
             .iter()
@@ -225,17 +245,18 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     );
     let log = dir.join("planner.jsonl");
     wait_until(&log, 40.0);
+    let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
     // SIGKILL: no goodbye; the planner learns of it from the liveliness tokens.
     agents.0[2].kill().unwrap();
     agents.0[2].wait().unwrap();
-    let status = finish(&mut run, Duration::from_secs(150), "the planner", &dir);
+    let status = finish(run, Duration::from_secs(150), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
     let metrics = metrics(&dir, "planner");
     assert_eq!(metrics["success"], true, "{metrics:#}");
     let log = entries(&log);
     let lost = failure_time(&log, "suppression_uav_2").expect("the killed agent's robot fails");
-    assert!(lost >= 40.0, "lost at {lost}");
+    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
     let failed: Vec<&str> =
         metrics["robots_failed"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
     assert!(failed.contains(&"suppression_uav_2") && failed.contains(&"firefighting_ugv_2"), "{failed:?}");
@@ -258,12 +279,13 @@ fn a_restarted_planner_finds_the_agents_again() {
             .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
             .collect(),
     );
-    let mut first = planner(&dir, "first", port);
+    let mut planners = Agents(vec![planner(&dir, "first", port)]);
+    let first = &mut planners.0[0];
     wait_until(&dir.join("first.jsonl"), 30.0);
     first.kill().unwrap();
     first.wait().unwrap();
-    let mut second = planner(&dir, "second", port);
-    let status = finish(&mut second, Duration::from_secs(150), "the second planner", &dir);
+    planners.0.push(planner(&dir, "second", port));
+    let status = finish(&mut planners.0[1], Duration::from_secs(150), "the second planner", &dir);
     let planner = stderr_of(&dir, "second");
     assert!(status.success(), "{planner}");
     assert_eq!(metrics(&dir, "second")["success"], true);

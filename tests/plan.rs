@@ -308,15 +308,17 @@ fn behavior_trees_hold_each_robots_plan_in_order_with_its_waits() {
             robot["schedule"].as_array().unwrap().iter().map(|e| e["subtask"].as_str().unwrap()).collect();
         assert_eq!(runs, planned, "{id}");
         skills_run += runs.len();
-        // Each RunSkill comes after a MoveTo its location, and after a wait
-        // for each subtask it follows that another robot does.
+        // Each RunSkill comes after a MoveTo its location (only waits between
+        // them), and after a wait for each subtask it follows that another
+        // robot does.
         for (k, node) in nodes.iter().enumerate() {
             if !node.has_tag_name("RunSkill") {
                 continue;
             }
             let (_, strategy, spec) = subtask(node.attribute("subtask").unwrap());
-            let go = nodes[k - 1];
-            assert!(go.has_tag_name("MoveTo"));
+            // The robot goes first, then waits there: the MoveTo before the waits.
+            let go = nodes[..k].iter().rev().find(|n| !n.tag_name().name().starts_with("Wait")).unwrap();
+            assert!(go.has_tag_name("MoveTo"), "{:?} before a RunSkill", go.tag_name());
             let x: f64 = go.attribute("x").unwrap().parse().unwrap();
             assert!((x - spec["location"][0].as_f64().unwrap()).abs() < 1e-9);
             let waits: Vec<&str> = nodes[..k]

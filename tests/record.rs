@@ -144,3 +144,100 @@ fn a_recording_holds_every_channel_and_explains_like_the_log() {
     assert_eq!(shown.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn live_serves_foxglove_websocket_clients_as_the_run_goes() {
+    use tungstenite::client::IntoClientRequest;
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let address = format!("127.0.0.1:{port}");
+    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_dexterc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "run",
+            "missions/industrial_emergency.dx",
+            "--pace",
+            "20",
+            "--until",
+            "100",
+            "--live",
+            &address,
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let url = format!("ws://{address}");
+    let request = |subprotocol: Option<&str>| {
+        let mut request = url.as_str().into_client_request().unwrap();
+        if let Some(p) = subprotocol {
+            request.headers_mut().insert("sec-websocket-protocol", p.parse().unwrap());
+        }
+        request
+    };
+    let began = std::time::Instant::now();
+    let mut socket = loop {
+        match tungstenite::connect(request(Some("foxglove.websocket.v1"))) {
+            Ok((socket, response)) => {
+                assert_eq!(response.headers()["sec-websocket-protocol"], "foxglove.websocket.v1");
+                break socket;
+            }
+            Err(_) if began.elapsed() < std::time::Duration::from_secs(30) => {
+                std::thread::sleep(std::time::Duration::from_millis(50))
+            }
+            Err(e) => panic!("no live server: {e}"),
+        }
+    };
+    // Without Foxglove's subprotocol, the handshake is refused.
+    assert!(tungstenite::connect(request(None)).is_err());
+    let mut channels: BTreeMap<String, u64> = BTreeMap::new();
+    let mut info = None;
+    while !(channels.contains_key("/scene") && channels.contains_key("/dexter/log")) {
+        if let tungstenite::Message::Text(text) = socket.read().unwrap() {
+            {
+                let op: Value = serde_json::from_str(text.as_str()).unwrap();
+                match op["op"].as_str().unwrap() {
+                    "serverInfo" => info = Some(op),
+                    "advertise" => {
+                        for c in op["channels"].as_array().unwrap() {
+                            assert_eq!(c["encoding"], "json");
+                            assert_eq!(c["schemaEncoding"], "jsonschema");
+                            serde_json::from_str::<Value>(c["schema"].as_str().unwrap()).unwrap();
+                            channels
+                                .insert(c["topic"].as_str().unwrap().to_string(), c["id"].as_u64().unwrap());
+                        }
+                    }
+                    other => panic!("unexpected op {other}"),
+                }
+            }
+        }
+    }
+    assert!(info.is_some_and(|i| i["name"].as_str().unwrap().starts_with("dexterc")));
+    let subscribe = serde_json::json!({"op": "subscribe", "subscriptions": [
+        {"id": 7, "channelId": channels["/scene"]}, {"id": 8, "channelId": channels["/dexter/log"]},
+    ]});
+    socket.send(tungstenite::Message::text(subscribe.to_string())).unwrap();
+    let (mut scenes, mut entries) = (0, 0);
+    let mut last_time = 0u64;
+    while scenes < 3 || entries < 3 {
+        let tungstenite::Message::Binary(bytes) = socket.read().unwrap() else { continue };
+        assert_eq!(bytes[0], 1, "a message frame");
+        let subscription = u32::from_le_bytes(bytes[1..5].try_into().unwrap());
+        let time = u64::from_le_bytes(bytes[5..13].try_into().unwrap());
+        let payload: Value = serde_json::from_slice(&bytes[13..]).unwrap();
+        match subscription {
+            7 => {
+                assert!(payload["entities"].is_array());
+                scenes += 1;
+                assert!(time >= last_time || scenes == 1, "scene times go forward");
+                last_time = time;
+            }
+            8 => {
+                assert!(payload["entry"].is_string());
+                entries += 1;
+            }
+            other => panic!("a message for subscription {other}, never asked for"),
+        }
+    }
+    let _ = socket.close(None);
+    let _ = run.kill();
+    let _ = run.wait();
+}

@@ -68,12 +68,13 @@ fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
                     schema: SCHEMA.into(),
                     run: commands.run,
                     robot: name.clone(),
+                    agent: "bench".into(),
                     time: commands.seq as f64,
-                    pose: [0.0, 0.0],
+                    pose: Some([0.0, 0.0]),
                     subtasks: Vec::new(),
                     detections: Vec::new(),
                     failed: false,
-                    refused: None,
+                    refused: Vec::new(),
                 };
                 let _ = reply.put(key.clone(), protocol::encode(&status)).wait();
             })

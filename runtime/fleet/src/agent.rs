@@ -2,25 +2,40 @@
 //! template of a real robot's integration. It joins the run that lists its
 //! robots (a liveliness token per robot), plays the scenario in a world of
 //! its own, carries out the commands addressed to its robots there, and
-//! reports their poses, subtasks, detections and failures.
+//! reports their poses, subtasks, detections, refusals and failures.
 //!
 //! Every agent's world starts from the same scenario, so features are
-//! where the planner's other agents see them; an agent reports only what
-//! its own robots do and see, and what nobody in the fleet saw (the
-//! operator's reports), which the planner takes once. A new run id (the
-//! planner restarted) starts the world afresh.
+//! where the planner's other agents see them. An agent reports what its own
+//! robots do, and every feature its world shows (the planner takes each
+//! once), so a find is not lost when the robot the world credits is not
+//! this agent's. Reports go out when something changed, and at least every
+//! half second per robot.
+//!
+//! Runs: a new run id replaces the current run only once the current one
+//! has been silent for a while (its planner is gone), so two planners
+//! cannot make an agent flip between them; a run that ends, or falls
+//! silent, stops the agent's robots. An announcement the agent cannot
+//! follow (a bad scenario, a pace out of range) is logged and ignored.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
-use dexter_runtime::run::world::{CommandKind, Observations, SubtaskState, SubtaskStatus, World, WorldError};
+use dexter_runtime::run::world::{Command, CommandKind, Observations, World, WorldError};
 use zenoh::Wait;
-use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Subscriber;
+use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 
-use crate::protocol::{self, Commands, RunAnnouncement, SCHEMA, Status, WireDetection, WireSubtask};
+use crate::protocol::{
+    self, Commands, RunAnnouncement, SCHEMA, Status, WireDetection, WireRefusal, WireState, WireSubtask,
+};
+
+/// How long a run may be silent before its planner counts as gone.
+const SILENT: Duration = Duration::from_millis(2000);
+/// The longest a robot goes without a report.
+const HEARTBEAT: Duration = Duration::from_millis(500);
 
 /// What an agent serves, and where it connects.
 pub struct AgentOptions {
@@ -37,17 +52,27 @@ pub struct AgentOptions {
 /// A world for a scenario (the agent's copy).
 pub type OpenWorld<'a> = dyn FnMut(&serde_json::Value) -> Result<Box<dyn World>, String> + 'a;
 
+/// A robot this agent serves in the current run.
+struct Served {
+    token: Option<LivelinessToken>,
+    _commands: Subscriber<()>,
+    last_seq: u64,
+    failed: bool,
+    pose: Option<[f64; 2]>,
+    last_report: Option<(Instant, Option<[f64; 2]>)>,
+    /// Subtasks running, with the delay last reported.
+    running: BTreeMap<String, f64>,
+}
+
 /// The run the agent is part of.
 struct Joined {
     mission: String,
     run: String,
-    /// The robots of ours that run lists.
-    robots: Vec<String>,
-    tokens: BTreeMap<String, LivelinessToken>,
-    commands: Vec<Subscriber<FifoChannelHandler<Sample>>>,
+    heard: Instant,
+    ended: bool,
+    robots: BTreeMap<String, Served>,
     /// The world, opened on joining so the start finds it ready.
     ready: Option<Box<dyn World>>,
-    /// Present once the run started.
     playing: Option<Playing>,
 }
 
@@ -57,10 +82,19 @@ struct Playing {
     began: Instant,
     pace: f64,
     time: f64,
-    fleet: BTreeSet<String>,
-    failed: BTreeSet<String>,
-    last_seq: BTreeMap<String, u64>,
-    poses: BTreeMap<String, [f64; 2]>,
+    /// The world failed: nothing more to play.
+    broken: bool,
+}
+
+struct Agent<'a> {
+    session: zenoh::Session,
+    options: &'a AgentOptions,
+    id: String,
+    commands_in: mpsc::Sender<(String, Sample)>,
+    commands: Receiver<(String, Sample)>,
+    joined: Option<Joined>,
+    /// Runs refused, so each is logged once.
+    refused_runs: BTreeSet<String>,
 }
 
 /// Serves until `stop()`; `log` hears a line per thing worth knowing.
@@ -73,20 +107,40 @@ pub fn serve(
     if options.robots.is_empty() {
         return Err("an agent needs at least one robot (--id)".into());
     }
+    if let Some(robot) = options.robots.iter().find(|r| !protocol::valid_key_segment(r)) {
+        return Err(format!(
+            "robot `{robot}` cannot be named on the fleet link: letters, digits, `_`, `-`, `.`"
+        ));
+    }
     if let Some(mission) = &options.mission
-        && !protocol::valid_mission_name(mission)
+        && !protocol::valid_key_segment(mission)
     {
         return Err(format!("`{mission}` cannot name a mission on the fleet link"));
     }
     let session = crate::open_session(&options.listen, &options.connect)?;
     let key = options.mission.as_deref().map_or(protocol::ANY_RUN_KEY.to_string(), protocol::run_key);
-    let announcements =
-        session.declare_subscriber(key).wait().map_err(|e| format!("zenoh: cannot subscribe: {e}"))?;
+    let (announcements_in, announcements) = mpsc::channel();
+    let _announcements = session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            let _ = announcements_in.send(sample);
+        })
+        .wait()
+        .map_err(|e| format!("zenoh: cannot subscribe: {e}"))?;
+    let (commands_in, commands) = mpsc::channel();
+    let mut agent = Agent {
+        session,
+        options,
+        id: format!("{:x}-{:x}", crate::link::now_ms(), std::process::id()),
+        commands_in,
+        commands,
+        joined: None,
+        refused_runs: BTreeSet::new(),
+    };
     log(&format!("serving {}; waiting for a run", options.robots.join(", ")));
-    let mut joined: Option<Joined> = None;
     while !stop() {
         let tick = Instant::now();
-        while let Ok(Some(sample)) = announcements.try_recv() {
+        while let Ok(sample) = announcements.try_recv() {
             let announcement: RunAnnouncement = match protocol::decode(&sample.payload().to_bytes()) {
                 Ok(a) => a,
                 Err(why) => {
@@ -94,111 +148,172 @@ pub fn serve(
                     continue;
                 }
             };
-            consider(&session, options, &mut joined, announcement, open_world, log)?;
+            agent.consider(announcement, open_world, log);
         }
-        if let Some(run) = joined.as_mut()
-            && run.playing.is_some()
-        {
-            play(&session, run, log);
-        }
-        let spent = tick.elapsed();
-        std::thread::sleep(options.tick.saturating_sub(spent));
+        agent.check_silence(log);
+        agent.play(log);
+        std::thread::sleep(options.tick.saturating_sub(tick.elapsed()));
     }
     Ok(())
 }
 
-/// Joins, restarts or ignores on an announcement.
-fn consider(
-    session: &zenoh::Session,
-    options: &AgentOptions,
-    joined: &mut Option<Joined>,
-    announcement: RunAnnouncement,
-    open_world: &mut OpenWorld,
-    log: &mut dyn FnMut(&str),
-) -> Result<(), String> {
-    let ours: Vec<String> =
-        options.robots.iter().filter(|r| announcement.robots.contains(r)).cloned().collect();
-    if ours.is_empty() {
-        return Ok(());
-    }
-    if joined.as_ref().is_some_and(|j| j.mission != announcement.mission) {
-        return Ok(()); // serving another mission already
-    }
-    let fresh = joined.as_ref().is_none_or(|j| j.run != announcement.run);
-    if fresh {
-        let mut run = match joined.take() {
-            // A new planner start of the same mission: keep the tokens.
-            Some(mut previous) => {
-                previous.run = announcement.run.clone();
-                previous.playing = None;
-                previous
+impl Agent<'_> {
+    /// Joins, restarts or ignores on an announcement.
+    fn consider(
+        &mut self,
+        announcement: RunAnnouncement,
+        open_world: &mut OpenWorld,
+        log: &mut dyn FnMut(&str),
+    ) {
+        let ours: Vec<String> =
+            self.options.robots.iter().filter(|r| announcement.robots.contains(r)).cloned().collect();
+        if ours.is_empty() || self.refused_runs.contains(&announcement.run) {
+            return;
+        }
+        if let Some(joined) = self.joined.as_mut() {
+            if joined.mission != announcement.mission {
+                return; // serving another mission
             }
-            None => Joined {
-                mission: announcement.mission.clone(),
-                run: announcement.run.clone(),
-                robots: Vec::new(),
-                tokens: BTreeMap::new(),
-                commands: Vec::new(),
-                ready: None,
-                playing: None,
-            },
+            if joined.run == announcement.run {
+                joined.heard = Instant::now();
+                if announcement.ended && !joined.ended {
+                    joined.ended = true;
+                    log(&format!("run {} ended; the robots stop", joined.run));
+                    stop_robots(joined);
+                } else if let (Some(started_ms), None, false) =
+                    (announcement.started_ms, &joined.playing, joined.ended)
+                {
+                    start(joined, &announcement, started_ms, log);
+                }
+                return;
+            }
+            // Another run of the mission: only once this one is over.
+            if !joined.ended && joined.heard.elapsed() < SILENT {
+                return;
+            }
+        }
+        if announcement.ended {
+            return;
+        }
+        if let Some(problem) = announcement.problem() {
+            log(&format!("run {} of `{}` ignored: {problem}", announcement.run, announcement.mission));
+            self.refused_runs.insert(announcement.run);
+            return;
+        }
+        let world = match open_world(&announcement.scenario) {
+            Ok(world) => world,
+            Err(why) => {
+                log(&format!("run {} of `{}` ignored: {why}", announcement.run, announcement.mission));
+                self.refused_runs.insert(announcement.run);
+                return;
+            }
         };
-        run.ready = Some(open_world(&announcement.scenario)?);
+        let mut robots = match self.joined.take() {
+            Some(previous) => previous.robots,
+            None => BTreeMap::new(),
+        };
+        // Robots the new run does not list are withdrawn.
+        robots.retain(|robot, _| ours.contains(robot));
         for robot in &ours {
-            // A robot that failed in the last run is fresh in this one.
-            if !run.tokens.contains_key(robot) {
-                let token = session
-                    .liveliness()
-                    .declare_token(protocol::alive_key(&announcement.mission, robot))
-                    .wait()
-                    .map_err(|e| format!("zenoh: cannot declare {robot}'s token: {e}"))?;
-                run.tokens.insert(robot.clone(), token);
-            }
-            if !run.robots.contains(robot) {
-                let commands = session
-                    .declare_subscriber(protocol::commands_key(&announcement.mission, robot))
-                    .wait()
-                    .map_err(|e| format!("zenoh: cannot subscribe to {robot}'s commands: {e}"))?;
-                run.commands.push(commands);
-                run.robots.push(robot.clone());
+            if let Err(e) = self.serve_robot(&mut robots, &announcement.mission, robot) {
+                log(&e);
             }
         }
         log(&format!("joined run {} of `{}` as {}", announcement.run, announcement.mission, ours.join(", ")));
-        *joined = Some(run);
-    }
-    let Some(run) = joined.as_mut() else { return Ok(()) };
-    if let (Some(started_ms), None) = (announcement.started_ms, &run.playing) {
-        let world = match run.ready.take() {
-            Some(world) => world,
-            None => open_world(&announcement.scenario)?,
+        let mut joined = Joined {
+            mission: announcement.mission.clone(),
+            run: announcement.run.clone(),
+            heard: Instant::now(),
+            ended: false,
+            robots,
+            ready: Some(world),
+            playing: None,
         };
-        // Simulated time 0 was `started_ms`: the agent's clock follows the planner's.
-        let late = Duration::from_millis(crate::link::now_ms().saturating_sub(started_ms));
-        let began = Instant::now().checked_sub(late).unwrap_or_else(Instant::now);
-        run.playing = Some(Playing {
-            world,
-            began,
-            pace: announcement.pace,
-            time: 0.0,
-            fleet: announcement.robots.iter().cloned().collect(),
-            failed: BTreeSet::new(),
-            last_seq: BTreeMap::new(),
-            poses: BTreeMap::new(),
-        });
-        log(&format!("run {} started, {:.1} s late", announcement.run, late.as_secs_f64()));
+        if let Some(started_ms) = announcement.started_ms {
+            start(&mut joined, &announcement, started_ms, log);
+        }
+        self.joined = Some(joined);
     }
-    Ok(())
-}
 
-/// One tick of a started run: commands in, the world up to the clock,
-/// reports out.
-fn play(session: &zenoh::Session, run: &mut Joined, log: &mut dyn FnMut(&str)) {
-    let Some(playing) = run.playing.as_mut() else { return };
-    let mut reports: BTreeMap<String, Report> = BTreeMap::new();
-    for subscriber in &run.commands {
-        while let Ok(Some(sample)) = subscriber.try_recv() {
+    /// Subscribes to a robot's commands, then declares its token (so no
+    /// command sent once the planner sees the token is missed); a robot
+    /// that failed last run is fresh in this one.
+    fn serve_robot(
+        &self,
+        robots: &mut BTreeMap<String, Served>,
+        mission: &str,
+        robot: &str,
+    ) -> Result<(), String> {
+        if let Some(served) = robots.get_mut(robot) {
+            served.last_seq = 0;
+            served.failed = false;
+            served.pose = None;
+            served.last_report = None;
+            served.running.clear();
+            if served.token.is_none() {
+                served.token = Some(self.token(mission, robot)?);
+            }
+            return Ok(());
+        }
+        let sender = self.commands_in.clone();
+        let name = robot.to_string();
+        let commands = self
+            .session
+            .declare_subscriber(protocol::commands_key(mission, robot))
+            .callback(move |sample| {
+                let _ = sender.send((name.clone(), sample));
+            })
+            .wait()
+            .map_err(|e| format!("zenoh: cannot subscribe to {robot}'s commands: {e}"))?;
+        let token = self.token(mission, robot)?;
+        robots.insert(
+            robot.to_string(),
+            Served {
+                token: Some(token),
+                _commands: commands,
+                last_seq: 0,
+                failed: false,
+                pose: None,
+                last_report: None,
+                running: BTreeMap::new(),
+            },
+        );
+        Ok(())
+    }
+
+    fn token(&self, mission: &str, robot: &str) -> Result<LivelinessToken, String> {
+        self.session
+            .liveliness()
+            .declare_token(protocol::alive_key(mission, robot))
+            .wait()
+            .map_err(|e| format!("zenoh: cannot declare {robot}'s token: {e}"))
+    }
+
+    /// A run whose planner went quiet: the robots stop where they are.
+    fn check_silence(&mut self, log: &mut dyn FnMut(&str)) {
+        let Some(joined) = self.joined.as_mut() else { return };
+        if !joined.ended && joined.playing.is_some() && joined.heard.elapsed() >= SILENT {
+            joined.ended = true;
+            log(&format!("run {} is silent (its planner is gone); the robots stop", joined.run));
+            stop_robots(joined);
+        }
+    }
+
+    /// One tick of a started run: commands in, the world up to the clock,
+    /// reports out.
+    fn play(&mut self, log: &mut dyn FnMut(&str)) {
+        let Some(joined) = self.joined.as_mut() else { return };
+        if joined.playing.is_none() {
+            // Joined, not started: say so, so the planner counts the robots
+            // in; commands wait in their queue for the start.
+            if !joined.ended {
+                report(&self.session, &self.id, joined, 0.0, BTreeMap::new(), log);
+            }
+            return;
+        }
+        let mut reports: BTreeMap<String, Report> = BTreeMap::new();
+        while let Ok((robot, sample)) = self.commands.try_recv() {
             let key = sample.key_expr().as_str().to_string();
-            let Some(robot) = protocol::robot_of(&key).map(str::to_string) else { continue };
             let message: Commands = match protocol::decode(&sample.payload().to_bytes()) {
                 Ok(m) => m,
                 Err(why) => {
@@ -206,81 +321,141 @@ fn play(session: &zenoh::Session, run: &mut Joined, log: &mut dyn FnMut(&str)) {
                     continue;
                 }
             };
-            if message.run != run.run || playing.failed.contains(&robot) {
+            let Some(served) = joined.robots.get_mut(&robot) else { continue };
+            if message.run != joined.run || served.failed || joined.ended {
                 continue;
             }
-            let last = playing.last_seq.insert(robot.clone(), message.seq).unwrap_or(0);
-            if message.seq != last + 1 {
-                log(&format!("{robot}: commands {} to {} were not received", last + 1, message.seq - 1));
+            if message.seq <= served.last_seq {
+                log(&format!("{robot}: commands {} came again or out of order; dropped", message.seq));
+                continue;
             }
-            let commands: Vec<_> = message.commands.iter().map(|c| c.to_command(&robot)).collect();
-            if let Err(error) = playing.world.apply(&commands) {
-                let report = reports.entry(robot.clone()).or_default();
-                report.refused = Some(error.to_string());
-                // A subtask the world will not start counts as failed, so
-                // the planner does it another way.
+            if message.seq > served.last_seq + 1 {
+                log(&format!(
+                    "{robot}: commands {} to {} were not received",
+                    served.last_seq + 1,
+                    message.seq - 1
+                ));
+            }
+            served.last_seq = message.seq;
+            let Some(playing) = joined.playing.as_mut().filter(|p| !p.broken) else { continue };
+            let commands: Vec<Command> = message.commands.iter().map(|c| c.to_command(&robot)).collect();
+            if playing.world.apply(&commands).is_err() {
+                // One at a time, to say which the world refuses.
                 for command in &commands {
-                    if let CommandKind::Start(name) = &command.kind {
-                        report.subtasks.push(WireSubtask::from_status(&SubtaskStatus {
-                            robot: robot.clone(),
-                            name: name.clone(),
-                            state: SubtaskState::Failed,
-                            delay: 0.0,
-                        }));
+                    match playing.world.apply(std::slice::from_ref(command)) {
+                        Ok(()) => {}
+                        Err(WorldError::Refused(why)) => reports
+                            .entry(robot.clone())
+                            .or_default()
+                            .refused
+                            .push(WireRefusal { command: protocol::WireCommand::from_command(command), why }),
+                        Err(WorldError::Lost(why)) => {
+                            log(&format!("the world lost its state ({why}); the robots stop reporting"));
+                            playing.broken = true;
+                            break;
+                        }
                     }
                 }
-                if let WorldError::Lost(why) = error {
-                    log(&format!("the world lost its state ({why})"));
+            }
+        }
+        let Some(playing) = joined.playing.as_mut() else { return };
+        if !playing.broken && !joined.ended {
+            let target = playing.began.elapsed().as_secs_f64() * playing.pace;
+            while playing.time + 1e-9 < target {
+                let dt = (target - playing.time).min(1.0);
+                match playing.world.step(dt) {
+                    Ok(observations) => {
+                        playing.time = observations.time.max(playing.time + dt * 0.5);
+                        sort(&observations, &mut joined.robots, &mut reports);
+                    }
+                    Err(error) => {
+                        log(&format!("the world failed: {error}; the robots stop reporting"));
+                        playing.broken = true;
+                        break;
+                    }
                 }
             }
         }
-    }
-    let target = playing.began.elapsed().as_secs_f64() * playing.pace;
-    while playing.time + 1e-9 < target {
-        let dt = (target - playing.time).min(1.0);
-        match playing.world.step(dt) {
-            Ok(observations) => {
-                playing.time = observations.time.max(playing.time + dt * 0.5);
-                sort(&observations, &run.robots, playing, &mut reports);
+        if playing.broken {
+            for served in joined.robots.values_mut() {
+                served.failed = true;
             }
-            Err(error) => {
-                log(&format!("the world failed: {error}; the robots stop reporting"));
-                for robot in &run.robots {
-                    reports.entry(robot.clone()).or_default().failed = true;
-                }
-                playing.time = f64::INFINITY;
-                break;
+            for report in reports.values_mut() {
+                report.failed = true;
+            }
+            for robot in joined.robots.keys() {
+                reports.entry(robot.clone()).or_default().failed = true;
             }
         }
+        let time = playing.time;
+        report(&self.session, &self.id, joined, time, reports, log);
     }
-    for robot in run.robots.clone() {
-        if playing.failed.contains(&robot) {
+}
+
+/// Each robot's report, when it has news or is due one.
+fn report(
+    session: &zenoh::Session,
+    agent: &str,
+    joined: &mut Joined,
+    time: f64,
+    mut reports: BTreeMap<String, Report>,
+    log: &mut dyn FnMut(&str),
+) {
+    for (robot, served) in joined.robots.iter_mut() {
+        let report = reports.remove(robot).unwrap_or_default();
+        let moved = |last: Option<[f64; 2]>| match (last, served.pose) {
+            (Some(a), Some(b)) => (a[0] - b[0]).hypot(a[1] - b[1]) > 0.01,
+            (a, b) => a.is_some() != b.is_some(),
+        };
+        let due = served.last_report.is_none_or(|(at, last)| at.elapsed() >= HEARTBEAT || moved(last));
+        if served.token.is_none() || (report.is_empty() && !due) {
             continue;
         }
-        let report = reports.remove(&robot).unwrap_or_default();
         let status = Status {
             schema: SCHEMA.into(),
-            run: run.run.clone(),
+            run: joined.run.clone(),
             robot: robot.clone(),
-            time: playing.time,
-            pose: playing.poses.get(&robot).copied().unwrap_or([0.0, 0.0]),
+            agent: agent.to_string(),
+            time,
+            pose: served.pose,
             subtasks: report.subtasks,
             detections: report.detections,
             failed: report.failed,
             refused: report.refused,
         };
-        let key = protocol::status_key(&run.mission, &robot);
-        if let Err(e) = session.put(key, protocol::encode(&status)).wait() {
+        let key = protocol::status_key(&joined.mission, robot);
+        let sent =
+            session.put(key, protocol::encode(&status)).congestion_control(CongestionControl::Block).wait();
+        if let Err(e) = sent {
             log(&format!("{robot}: a report was not sent: {e}"));
         }
+        served.last_report = Some((Instant::now(), served.pose));
         if status.failed {
-            playing.failed.insert(robot.clone());
-            if let Some(token) = run.tokens.remove(&robot) {
+            served.failed = true;
+            if let Some(token) = served.token.take() {
                 let _ = token.undeclare().wait();
             }
             log(&format!("{robot} failed; its token is withdrawn"));
         }
     }
+}
+
+/// The run's start: the world's clock set to the planner's.
+fn start(joined: &mut Joined, announcement: &RunAnnouncement, started_ms: u64, log: &mut dyn FnMut(&str)) {
+    let Some(world) = joined.ready.take() else { return };
+    let late = Duration::from_millis(crate::link::now_ms().saturating_sub(started_ms))
+        .min(Duration::from_secs(3600));
+    let began = Instant::now().checked_sub(late).unwrap_or_else(Instant::now);
+    joined.playing = Some(Playing { world, began, pace: announcement.pace, time: 0.0, broken: false });
+    log(&format!("run {} started, {:.1} s late", announcement.run, late.as_secs_f64()));
+}
+
+/// Every robot of the run told to stop, in the agent's world.
+fn stop_robots(joined: &mut Joined) {
+    let Some(playing) = joined.playing.as_mut() else { return };
+    let stops: Vec<Command> =
+        joined.robots.keys().map(|robot| Command { robot: robot.clone(), kind: CommandKind::Stop }).collect();
+    let _ = playing.world.apply(&stops);
 }
 
 /// What one robot reports this tick.
@@ -289,43 +464,57 @@ struct Report {
     subtasks: Vec<WireSubtask>,
     detections: Vec<WireDetection>,
     failed: bool,
-    refused: Option<String>,
+    refused: Vec<WireRefusal>,
+}
+
+impl Report {
+    fn is_empty(&self) -> bool {
+        self.subtasks.is_empty() && self.detections.is_empty() && !self.failed && self.refused.is_empty()
+    }
 }
 
 /// A step's observations, split into the reports of the agent's robots.
-/// Detections by nobody in the fleet (the operator) go with the first
-/// robot still working.
+/// A detection goes with the robot it names when that is ours, else with
+/// our first robot still working.
 fn sort(
     observations: &Observations,
-    ours: &[String],
-    playing: &mut Playing,
+    robots: &mut BTreeMap<String, Served>,
     reports: &mut BTreeMap<String, Report>,
 ) {
     for (robot, pose) in &observations.poses {
-        if ours.contains(robot) {
-            playing.poses.insert(robot.clone(), *pose);
+        if let Some(served) = robots.get_mut(robot) {
+            served.pose = Some(*pose);
         }
     }
     for status in &observations.subtasks {
-        if ours.contains(&status.robot) {
-            reports.entry(status.robot.clone()).or_default().subtasks.push(WireSubtask::from_status(status));
-        }
-    }
-    let carrier = ours.iter().find(|r| !playing.failed.contains(*r)).cloned();
-    for detection in &observations.detections {
-        let by = if ours.contains(&detection.by) {
-            Some(detection.by.clone())
-        } else if !playing.fleet.contains(&detection.by) {
-            carrier.clone()
+        let Some(served) = robots.get_mut(&status.robot) else { continue };
+        let wire = WireSubtask::from_status(status);
+        // A subtask still running is news when it starts and when its delay
+        // moved by a second; an end always is.
+        if wire.state == WireState::Running {
+            let last = served.running.get(&wire.name);
+            if last.is_some_and(|d| (d - wire.delay).abs() < 1.0) {
+                continue;
+            }
+            served.running.insert(wire.name.clone(), wire.delay);
         } else {
-            None
+            served.running.remove(&wire.name);
+        }
+        reports.entry(status.robot.clone()).or_default().subtasks.push(wire);
+    }
+    let carrier = robots.iter().find(|(_, s)| !s.failed && s.token.is_some()).map(|(r, _)| r.clone());
+    for detection in &observations.detections {
+        let by = if robots.get(&detection.by).is_some_and(|s| !s.failed) {
+            Some(detection.by.clone())
+        } else {
+            carrier.clone()
         };
         if let Some(by) = by {
             reports.entry(by).or_default().detections.push(WireDetection::from_detection(detection));
         }
     }
     for robot in &observations.failures {
-        if ours.contains(robot) {
+        if robots.contains_key(robot) {
             reports.entry(robot.clone()).or_default().failed = true;
         }
     }

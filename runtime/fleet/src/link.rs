@@ -1,39 +1,49 @@
 //! The planner's side of the fleet link: a [`World`] whose robots are
-//! agents on the network. Commands go out per robot; a step waits for the
-//! wall clock to reach the step's simulated time (`pace` simulated seconds
-//! per second) and returns what the agents reported meanwhile. A robot
-//! whose liveliness token goes, or that reports itself failed, is a
-//! failure, once.
+//! agents on the network. Commands go out per robot, numbered, never
+//! dropped under congestion; a step waits for the wall clock to reach the
+//! step's simulated time (`pace` simulated seconds per second) and returns
+//! what the agents reported meanwhile. A robot whose liveliness token goes,
+//! or that reports itself failed, is a failure, once.
+//!
+//! The run is announced from a thread of its own every half second, so a
+//! planner busy planning is not taken for gone; simulated time starts at
+//! the first step (after the first plan), and a planner that fell behind
+//! the wall clock jumps to it rather than replaying the steps it missed.
+//! Dropping the link announces the end, so agents stop their robots.
 //!
 //! A real fleet cannot be restored: the link never reports a lost state,
 //! and `restore` is refused.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use dexter_runtime::run::world::{Command, Observations, Saved, World, WorldError};
 use zenoh::Wait;
-use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
+use zenoh::qos::CongestionControl;
 use zenoh::sample::{Sample, SampleKind};
 
 use crate::protocol::{self, Commands, RunAnnouncement, SCHEMA, Status, WireCommand};
 
-/// How often the run is announced, so agents that start late (or a new
-/// run after a planner restart) are found.
-const ANNOUNCE_EVERY: Duration = Duration::from_millis(500);
+/// How often the run is announced.
+pub const ANNOUNCE_EVERY: Duration = Duration::from_millis(500);
+/// The same complaint about one key is logged at most this often.
+const NOTE_EVERY: Duration = Duration::from_secs(10);
 
 /// What the planner's link needs.
 pub struct FleetOptions {
     /// The key segment of the mission (`dexter/MISSION/...`).
     pub mission: String,
     pub robots: Vec<String>,
-    /// Simulated seconds per wall second (> 0).
+    /// Simulated seconds per wall second (0.001 to 1e6).
     pub pace: f64,
     /// The scenario every agent's world copy starts from.
     pub scenario: serde_json::Value,
     /// How long to wait for every robot's agent before starting without
-    /// the missing ones (they fail at time 0).
+    /// the missing ones (they fail at time 0); at most a day.
     pub join_timeout: Duration,
     pub listen: Vec<String>,
     pub connect: Vec<String>,
@@ -41,129 +51,156 @@ pub struct FleetOptions {
 
 pub struct ZenohFleet {
     session: zenoh::Session,
-    announcement: RunAnnouncement,
-    last_announced: Instant,
-    status: Subscriber<FifoChannelHandler<Sample>>,
-    alive: Subscriber<FifoChannelHandler<Sample>>,
+    announcement: Arc<Mutex<RunAnnouncement>>,
+    announcing: Arc<AtomicBool>,
+    mission: String,
+    run: String,
+    pace: f64,
+    status: Receiver<Sample>,
+    alive: Receiver<Sample>,
+    _subscribers: [Subscriber<()>; 2],
     robots: BTreeSet<String>,
-    /// Wall time of simulated time 0.
-    began: Instant,
+    /// Wall time of simulated time 0, from the first step.
+    began: Option<Instant>,
     time: f64,
     seq: BTreeMap<String, u64>,
     lost: BTreeSet<String>,
     /// Failures not yet reported in a step (the ones found while joining).
     failures: Vec<String>,
     detected: BTreeSet<String>,
+    /// The agent speaking for each robot.
+    agents: BTreeMap<String, String>,
     notes: Vec<String>,
+    noted: BTreeMap<String, Instant>,
 }
 
 impl ZenohFleet {
     /// Opens the session, announces the run and waits (up to the join
     /// timeout) for an agent per robot; `progress` hears who joined.
     pub fn start(options: FleetOptions, progress: &mut dyn FnMut(&str)) -> Result<ZenohFleet, String> {
-        if !protocol::valid_mission_name(&options.mission) {
+        if !protocol::valid_key_segment(&options.mission) {
             return Err(format!(
                 "`{}` cannot name a mission on the fleet link: letters, digits, `_`, `-` and `.` only",
                 options.mission
             ));
         }
-        if !(options.pace.is_finite() && options.pace > 0.0) {
-            return Err("a fleet runs in real time: --pace must be a positive number".into());
+        if let Some(robot) = options.robots.iter().find(|r| !protocol::valid_key_segment(r)) {
+            return Err(format!("robot `{robot}` cannot be named on the fleet link"));
+        }
+        if !(options.pace.is_finite() && (1e-3..=1e6).contains(&options.pace)) {
+            return Err("a fleet runs in real time: --pace must be between 0.001 and 1000000".into());
+        }
+        if options.join_timeout > Duration::from_secs(86_400) {
+            return Err("--join-timeout is at most a day (86400 s)".into());
         }
         let session = crate::open_session(&options.listen, &options.connect)?;
         let zerr = |e: zenoh::Error| format!("zenoh: {e}");
-        let alive = session
+        // Callbacks into unbounded channels: the network never waits for the loop.
+        let (alive_in, alive) = mpsc::channel();
+        let alive_subscriber = session
             .liveliness()
             .declare_subscriber(protocol::all_alive_key(&options.mission))
             .history(true)
+            .callback(move |sample| {
+                let _ = alive_in.send(sample);
+            })
             .wait()
             .map_err(zerr)?;
-        let status =
-            session.declare_subscriber(protocol::all_status_key(&options.mission)).wait().map_err(zerr)?;
+        let (status_in, status) = mpsc::channel();
+        let status_subscriber = session
+            .declare_subscriber(protocol::all_status_key(&options.mission))
+            .callback(move |sample| {
+                let _ = status_in.send(sample);
+            })
+            .wait()
+            .map_err(zerr)?;
         let run = format!("{:x}-{:x}", now_ms(), std::process::id());
-        let announcement = RunAnnouncement {
+        let announcement = Arc::new(Mutex::new(RunAnnouncement {
             schema: SCHEMA.into(),
-            run,
+            run: run.clone(),
             mission: options.mission.clone(),
             robots: options.robots.clone(),
             pace: options.pace,
             started_ms: None,
             scenario: options.scenario,
-        };
+            ended: false,
+        }));
+        let announcing = Arc::new(AtomicBool::new(true));
+        spawn_announcer(session.clone(), announcement.clone(), announcing.clone());
         let mut fleet = ZenohFleet {
             session,
             announcement,
-            last_announced: Instant::now() - ANNOUNCE_EVERY,
+            announcing,
+            mission: options.mission.clone(),
+            run,
+            pace: options.pace,
             status,
             alive,
+            _subscribers: [alive_subscriber, status_subscriber],
             robots: options.robots.iter().cloned().collect(),
-            began: Instant::now(),
+            began: None,
             time: 0.0,
             seq: BTreeMap::new(),
             lost: BTreeSet::new(),
             failures: Vec::new(),
             detected: BTreeSet::new(),
+            agents: BTreeMap::new(),
             notes: Vec::new(),
+            noted: BTreeMap::new(),
         };
-        let joined = fleet.join(options.join_timeout, progress)?;
+        let joined = fleet.join(options.join_timeout, progress);
         for robot in &options.robots {
             if !joined.contains(robot) {
                 fleet.notes.push(format!("{robot} has no agent on the fleet link: it counts as failed"));
                 fleet.lose(robot);
             }
         }
-        fleet.began = Instant::now();
-        fleet.announcement.started_ms = Some(now_ms());
-        fleet.announce(true)?;
         Ok(fleet)
     }
 
-    /// The robots whose tokens appeared before the timeout (or all of them).
-    fn join(
-        &mut self,
-        timeout: Duration,
-        progress: &mut dyn FnMut(&str),
-    ) -> Result<BTreeSet<String>, String> {
+    /// The robots that joined before the timeout: a token, and a report
+    /// on this run (so the agent will take this run's commands).
+    fn join(&mut self, timeout: Duration, progress: &mut dyn FnMut(&str)) -> BTreeSet<String> {
         let deadline = Instant::now() + timeout;
-        let mut joined = BTreeSet::new();
+        let (mut tokens, mut on_run, mut joined) = (BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
         while joined.len() < self.robots.len() {
-            self.announce(false)?;
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 break;
             }
-            let wait = left.min(Duration::from_millis(100));
-            let Ok(Some(sample)) = self.alive.recv_timeout(wait) else { continue };
-            let Some(robot) = protocol::robot_of(sample.key_expr().as_str()).map(str::to_string) else {
-                continue;
-            };
-            if !self.robots.contains(&robot) {
-                self.notes.push(format!("an agent offers `{robot}`, which is not in this fleet: ignored"));
-                continue;
-            }
-            match sample.kind() {
-                SampleKind::Put => {
-                    if joined.insert(robot.clone()) {
-                        progress(&format!("{robot} joined ({}/{})", joined.len(), self.robots.len()));
-                    }
+            if let Ok(sample) = self.alive.recv_timeout(left.min(Duration::from_millis(20))) {
+                let Some(robot) = protocol::robot_of(sample.key_expr().as_str()).map(str::to_string) else {
+                    continue;
+                };
+                if !self.robots.contains(&robot) {
+                    self.note(
+                        &robot,
+                        format!("an agent offers `{robot}`, which is not in this fleet: ignored"),
+                    );
+                    continue;
                 }
-                SampleKind::Delete => {
-                    joined.remove(&robot);
+                match sample.kind() {
+                    SampleKind::Put => tokens.insert(robot),
+                    SampleKind::Delete => tokens.remove(&robot),
+                };
+            }
+            while let Ok(sample) = self.status.try_recv() {
+                if let Ok(status) = protocol::decode::<Status>(&sample.payload().to_bytes())
+                    && status.run == self.run
+                    && protocol::robot_of(sample.key_expr().as_str()) == Some(status.robot.as_str())
+                {
+                    self.agents.entry(status.robot.clone()).or_insert(status.agent);
+                    on_run.insert(status.robot);
                 }
             }
+            for robot in tokens.intersection(&on_run) {
+                if joined.insert(robot.clone()) {
+                    progress(&format!("{robot} joined ({}/{})", joined.len(), self.robots.len()));
+                }
+            }
+            joined.retain(|r| tokens.contains(r));
         }
-        Ok(joined)
-    }
-
-    fn announce(&mut self, now: bool) -> Result<(), String> {
-        if !now && self.last_announced.elapsed() < ANNOUNCE_EVERY {
-            return Ok(());
-        }
-        self.last_announced = Instant::now();
-        self.session
-            .put(protocol::run_key(&self.announcement.mission), protocol::encode(&self.announcement))
-            .wait()
-            .map_err(|e| format!("zenoh: cannot announce the run: {e}"))
+        joined
     }
 
     fn lose(&mut self, robot: &str) {
@@ -172,51 +209,83 @@ impl ZenohFleet {
         }
     }
 
+    /// A note for the log, at most once per `NOTE_EVERY` for one subject.
+    fn note(&mut self, subject: &str, message: String) {
+        let now = Instant::now();
+        if self.noted.get(subject).is_some_and(|at| now.duration_since(*at) < NOTE_EVERY) {
+            return;
+        }
+        self.noted.insert(subject.to_string(), now);
+        self.notes.push(message);
+    }
+
     /// The run id of this planner start.
     pub fn run_id(&self) -> &str {
-        &self.announcement.run
+        &self.run
     }
 
     /// What came since the last step. Reports first: a robot that says it
     /// failed then drops its token, which is no news.
     fn drain(&mut self, into: &mut Observations, poses: &mut BTreeMap<String, [f64; 2]>) {
-        while let Ok(Some(sample)) = self.status.try_recv() {
+        while let Ok(sample) = self.status.try_recv() {
             let key = sample.key_expr().as_str().to_string();
             let status: Status = match protocol::decode(&sample.payload().to_bytes()) {
                 Ok(status) => status,
                 Err(why) => {
-                    self.notes.push(format!("dropped a message on `{key}`: {why}"));
+                    self.note(&key, format!("dropped a message on `{key}`: {why}"));
                     continue;
                 }
             };
-            if status.run != self.announcement.run {
+            if status.run != self.run {
                 continue; // an agent still on an earlier run
             }
-            if protocol::robot_of(&key) != Some(status.robot.as_str()) || !self.robots.contains(&status.robot)
-            {
-                self.notes.push(format!("dropped a message on `{key}`: it is about `{}`", status.robot));
+            if protocol::robot_of(&key) != Some(status.robot.as_str()) {
+                self.note(&key, format!("dropped a message on `{key}`: it is about `{}`", status.robot));
+                continue;
+            }
+            if !self.robots.contains(&status.robot) {
+                self.note(
+                    &key,
+                    format!("dropped a message on `{key}`: `{}` is not in this fleet", status.robot),
+                );
                 continue;
             }
             if self.lost.contains(&status.robot) {
                 continue;
             }
-            poses.insert(status.robot.clone(), status.pose);
+            match self.agents.get(&status.robot) {
+                None => {
+                    self.agents.insert(status.robot.clone(), status.agent.clone());
+                }
+                Some(first) if *first != status.agent => {
+                    let message = format!(
+                        "two agents speak for {} ({first} and {}): only the first is heard",
+                        status.robot, status.agent
+                    );
+                    self.note(&format!("agents of {}", status.robot), message);
+                    continue;
+                }
+                Some(_) => {}
+            }
+            if let Some(pose) = status.pose {
+                poses.insert(status.robot.clone(), pose);
+            }
             into.subtasks.extend(status.subtasks.iter().map(|s| s.to_status(&status.robot)));
             for d in &status.detections {
-                // Every agent's copy of the world sees what the operator
-                // reports; the fleet reports a feature once.
+                // Every agent's copy of the world may see a feature; the
+                // fleet reports it once.
                 if self.detected.insert(d.id.clone()) {
                     into.detections.push(d.to_detection());
                 }
             }
-            if let Some(why) = &status.refused {
-                self.notes.push(format!("{} refused a command: {why}", status.robot));
+            for refusal in &status.refused {
+                into.refused.push((refusal.command.to_command(&status.robot), refusal.why.clone()));
             }
             if status.failed {
                 self.lose(&status.robot);
             }
         }
-        while let Ok(Some(sample)) = self.alive.try_recv() {
+        while let Ok(sample) = self.alive.try_recv() {
             let Some(robot) = protocol::robot_of(sample.key_expr().as_str()).map(str::to_string) else {
                 continue;
             };
@@ -232,12 +301,33 @@ impl ZenohFleet {
                     self.lose(&robot);
                 }
                 SampleKind::Put if self.lost.contains(&robot) => self
-                    .notes
-                    .push(format!("{robot}'s agent is back, but a robot lost stays out of this run")),
+                    .note(&robot, format!("{robot}'s agent is back, but a robot lost stays out of this run")),
                 SampleKind::Put => {}
             }
         }
     }
+
+    fn put(&self, key: String, bytes: Vec<u8>) -> Result<(), zenoh::Error> {
+        self.session.put(key, bytes).congestion_control(CongestionControl::Block).wait()
+    }
+}
+
+/// Announces the run every `ANNOUNCE_EVERY` until `announcing` goes false.
+fn spawn_announcer(
+    session: zenoh::Session,
+    announcement: Arc<Mutex<RunAnnouncement>>,
+    announcing: Arc<AtomicBool>,
+) {
+    std::thread::spawn(move || {
+        while announcing.load(Ordering::SeqCst) {
+            let (key, bytes) = {
+                let a = announcement.lock().unwrap_or_else(|p| p.into_inner());
+                (protocol::run_key(&a.mission), protocol::encode(&*a))
+            };
+            let _ = session.put(key, bytes).wait();
+            std::thread::sleep(ANNOUNCE_EVERY);
+        }
+    });
 }
 
 impl World for ZenohFleet {
@@ -257,30 +347,42 @@ impl World for ZenohFleet {
             *seq += 1;
             let message = Commands {
                 schema: SCHEMA.into(),
-                run: self.announcement.run.clone(),
+                run: self.run.clone(),
                 seq: *seq,
                 time: self.time,
                 commands,
             };
-            self.session
-                .put(protocol::commands_key(&self.announcement.mission, robot), protocol::encode(&message))
-                .wait()
+            self.put(protocol::commands_key(&self.mission, robot), protocol::encode(&message))
                 .map_err(|e| WorldError::Lost(format!("zenoh: {e}")))?;
         }
         Ok(())
     }
 
     fn step(&mut self, dt: f64) -> Result<Observations, WorldError> {
-        let target = self.time + dt;
-        let due = self.began + Duration::from_secs_f64(target / self.announcement.pace);
-        // Announce while waiting, so agents joining late catch up.
-        loop {
-            let now = Instant::now();
-            if now >= due {
-                break;
+        let began = match self.began {
+            Some(began) => began,
+            None => {
+                // Simulated time starts now, after the first plan.
+                let began = Instant::now();
+                self.began = Some(began);
+                let bytes = {
+                    let mut a = self.announcement.lock().unwrap_or_else(|p| p.into_inner());
+                    a.started_ms = Some(now_ms());
+                    protocol::encode(&*a)
+                };
+                self.put(protocol::run_key(&self.mission), bytes)
+                    .map_err(|e| WorldError::Lost(format!("zenoh: {e}")))?;
+                began
             }
-            std::thread::sleep((due - now).min(ANNOUNCE_EVERY));
-            let _ = self.announce(false);
+        };
+        let mut target = self.time + dt;
+        let wall = began.elapsed().as_secs_f64() * self.pace;
+        if wall > target + dt {
+            target = wall; // fell behind the fleet: catch up at once
+        }
+        let due = began + Duration::from_secs_f64(target / self.pace);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
         }
         self.time = target;
         let mut observations = Observations { time: target, ..Observations::default() };
@@ -301,6 +403,19 @@ impl World for ZenohFleet {
 
     fn maintain(&mut self) -> Vec<String> {
         std::mem::take(&mut self.notes)
+    }
+}
+
+impl Drop for ZenohFleet {
+    /// The end of the run, announced: agents stop their robots.
+    fn drop(&mut self) {
+        self.announcing.store(false, Ordering::SeqCst);
+        let bytes = {
+            let mut a = self.announcement.lock().unwrap_or_else(|p| p.into_inner());
+            a.ended = true;
+            protocol::encode(&*a)
+        };
+        let _ = self.put(protocol::run_key(&self.mission), bytes);
     }
 }
 

@@ -55,8 +55,9 @@ pub fn robot_of(key: &str) -> Option<&str> {
     }
 }
 
-/// A mission name usable inside a key: one segment, no wildcards.
-pub fn valid_mission_name(name: &str) -> bool {
+/// A name usable as one key segment (a mission, a robot): no `/`, no
+/// wildcards.
+pub fn valid_key_segment(name: &str) -> bool {
     !name.is_empty()
         && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
         && name != "*"
@@ -78,6 +79,25 @@ pub struct RunAnnouncement {
     /// The world each agent plays its robots in (a `dexter-scenario/1`
     /// document), so every copy starts alike.
     pub scenario: serde_json::Value,
+    /// The run is over: robots stop and wait for the next one.
+    #[serde(default)]
+    pub ended: bool,
+}
+
+impl RunAnnouncement {
+    /// What an agent must refuse: a pace it cannot follow, no robots.
+    pub fn problem(&self) -> Option<String> {
+        if !(self.pace.is_finite() && (1e-3..=1e6).contains(&self.pace)) {
+            return Some(format!("pace {} is not between 0.001 and 1e6", self.pace));
+        }
+        if self.robots.is_empty() {
+            return Some("the run lists no robots".into());
+        }
+        if !valid_key_segment(&self.mission) {
+            return Some(format!("`{}` cannot name a mission", self.mission));
+        }
+        None
+    }
 }
 
 /// Commands to one robot.
@@ -106,9 +126,15 @@ pub struct Status {
     pub schema: String,
     pub run: String,
     pub robot: String,
+    /// Which agent speaks for the robot (unique per agent process), so two
+    /// agents claiming one robot show.
+    pub agent: String,
     /// The agent's simulated time.
     pub time: f64,
-    pub pose: [f64; 2],
+    /// Where the robot is; `None` before the run starts (a report then
+    /// says the agent is on this run, and the planner counts it joined).
+    #[serde(default)]
+    pub pose: Option<[f64; 2]>,
     #[serde(default)]
     pub subtasks: Vec<WireSubtask>,
     #[serde(default)]
@@ -116,9 +142,15 @@ pub struct Status {
     /// The robot failed (it reports so once, then its token goes).
     #[serde(default)]
     pub failed: bool,
-    /// A command the robot could not carry out, and why.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refused: Option<String>,
+    /// Commands the robot could not carry out, and why.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refused: Vec<WireRefusal>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WireRefusal {
+    pub command: WireCommand,
+    pub why: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -244,9 +276,9 @@ mod tests {
         assert_eq!(robot_of(&status_key("m", "uav_1")), Some("uav_1"));
         assert_eq!(robot_of(&alive_key("m", "ugv_2")), Some("ugv_2"));
         assert_eq!(robot_of(&run_key("m")), None);
-        assert!(valid_mission_name("industrial_emergency"));
-        assert!(!valid_mission_name("a/b"));
-        assert!(!valid_mission_name("*"));
+        assert!(valid_key_segment("industrial_emergency"));
+        assert!(!valid_key_segment("a/b"));
+        assert!(!valid_key_segment("*"));
     }
 
     #[test]
@@ -255,12 +287,13 @@ mod tests {
             schema: SCHEMA.into(),
             run: "r1".into(),
             robot: "uav_1".into(),
+            agent: "a1".into(),
             time: 12.5,
-            pose: [1.0, 2.0],
+            pose: Some([1.0, 2.0]),
             subtasks: vec![WireSubtask { name: "fly:s1".into(), state: WireState::Done, delay: 0.5 }],
             detections: vec![],
             failed: false,
-            refused: None,
+            refused: vec![WireRefusal { command: WireCommand::Stop, why: "stuck".into() }],
         };
         let bytes = encode(&status);
         assert_eq!(decode::<Status>(&bytes), Ok(status));

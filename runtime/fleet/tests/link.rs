@@ -1,8 +1,8 @@
 //! The fleet link in one process: a planner-side `ZenohFleet` and an agent
 //! thread over loopback, the agent's world a toy one. A robot nobody serves
 //! fails at the start; commands reach the agent's world, its poses and
-//! subtask reports come back; a robot's failure in the agent's world is
-//! reported once; a robot not in the fleet is refused.
+//! subtask reports come back, and so do its refusals; a robot's failure in
+//! the agent's world is reported once; a robot not in the fleet is refused.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -71,21 +71,27 @@ impl World for Toy {
 fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
+    // The agent listens too, so a stranger can reach it directly.
+    let agent_port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let agent_endpoint = format!("tcp/127.0.0.1:{agent_port}");
     let stop = Arc::new(AtomicBool::new(false));
+    let said = Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
     let agent = {
-        let (stop, endpoint) = (stop.clone(), endpoint.clone());
+        let (stop, endpoint, said, listen) =
+            (stop.clone(), endpoint.clone(), said.clone(), agent_endpoint.clone());
         std::thread::spawn(move || {
             let options = AgentOptions {
                 robots: vec!["a".into(), "b".into()],
                 mission: Some("toy".into()),
-                listen: Vec::new(),
+                listen: vec![listen],
                 connect: vec![endpoint],
                 tick: Duration::from_millis(10),
             };
             let mut open = |_: &serde_json::Value| -> Result<Box<dyn World>, String> {
                 Ok(Box::new(Toy { time: 0.0, poses: BTreeMap::new(), running: Vec::new(), failed: false }))
             };
-            agent::serve(&options, &mut open, &mut |_| {}, &|| stop.load(Ordering::SeqCst))
+            let mut log = |line: &str| said.lock().unwrap().push(line.to_string());
+            agent::serve(&options, &mut open, &mut log, &|| stop.load(Ordering::SeqCst))
         })
     };
     let mut joined = Vec::new();
@@ -127,19 +133,40 @@ fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
         time = o.time;
         for s in &o.subtasks {
             done |= s.robot == "a" && s.name == "fly:s1" && s.state == SubtaskState::Done;
-            refused |= s.robot == "b" && s.name == "swim:s2" && s.state == SubtaskState::Failed;
         }
+        refused |= o.refused.iter().any(|(c, why)| {
+            c.robot == "b" && c.kind == CommandKind::Start("swim:s2".into()) && why.contains("no skill")
+        });
         failures.extend(o.failures);
         if let Some((_, p)) = o.poses.iter().find(|(r, _)| r == "a") {
             pose = Some(*p);
         }
     }
     assert!(done, "a's subtask never finished");
-    assert!(refused, "b's refused start was not reported as failed");
+    assert!(refused, "b's refused start did not come back as a refusal");
     assert_eq!(failures, ["b"], "b fails once, at 5 s in the agent's world");
     assert_eq!(pose, Some([3.0, 4.0]));
-    let notes = fleet.maintain();
-    assert!(notes.iter().any(|n| n.contains("b refused a command")), "{notes:?}");
+    // Numbered commands out of order, a zero and garbage: dropped with a line, no crash.
+    {
+        use dexter_fleet::zenoh::Wait;
+        let stranger = dexter_fleet::open_session(&[], std::slice::from_ref(&agent_endpoint)).unwrap();
+        let key = dexter_fleet::protocol::commands_key("toy", "a");
+        for seq in [0, 1] {
+            let message = serde_json::json!({
+                "schema": "dexter-fleet/1", "run": fleet.run_id(), "seq": seq, "time": 0.0,
+                "commands": [{"kind": "move_to", "x": 9.0, "y": 9.0}],
+            });
+            stranger.put(&key, message.to_string()).wait().unwrap();
+        }
+        stranger.put(&key, "{oops").wait().unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let o = fleet.step(0.5).unwrap();
+    assert!(!o.poses.iter().any(|(r, p)| r == "a" && *p == [9.0, 9.0]), "an old command was carried out");
+    let said = said.lock().unwrap().clone();
+    assert!(said.iter().any(|l| l.contains("commands 0 came again or out of order")), "{said:?}");
+    assert!(said.iter().any(|l| l.contains("commands 1 came again")), "{said:?}");
+    assert!(said.iter().any(|l| l.contains("not JSON")), "{said:?}");
     let saved = fleet.save().unwrap();
     assert!(fleet.restore(&saved).is_err(), "a fleet cannot be restored");
     stop.store(true, Ordering::SeqCst);

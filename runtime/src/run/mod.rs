@@ -414,6 +414,9 @@ impl<'a, 'h> Run<'a, 'h> {
                 }
             }
         }
+        for (command, why) in &observations.refused {
+            self.refused(command, why, &mut events);
+        }
         for robot in &observations.failures {
             let Some(run) = self.execution.robot_mut(robot) else { continue };
             if !run.alive {
@@ -1360,33 +1363,7 @@ impl<'a, 'h> Run<'a, 'h> {
             }
         }
         for (command, why) in refused {
-            (self.journal)(&Entry::World {
-                t: self.now,
-                message: format!("{} refused a command: {why}", command.robot),
-            });
-            let id = match &command.kind {
-                world::CommandKind::Start(name) => self.execution.names.get(name).cloned(),
-                _ => self.execution.robot(&command.robot).and_then(|r| r.queue.front().cloned()),
-            };
-            if let world::CommandKind::Start(_) = &command.kind
-                && let Some(id) = &id
-            {
-                self.execution.started.remove(id);
-                self.free_robot(&command.robot, id);
-            }
-            // Not again: the robot drops the subtask, and keeps off its task.
-            if let Some(robot) = self.execution.robot_mut(&command.robot) {
-                robot.queue.clear();
-                robot.heading = None;
-            }
-            let task = id.as_ref().and_then(|id| self.execution.planned.get(id)).map(|p| p.task.clone());
-            if let Some(task) = task {
-                self.edits.push(Edit::Forbid { robot: command.robot.clone(), task: task.clone() });
-                events.push(Event {
-                    kind: EventKind::SubtaskStatus,
-                    what: format!("{} cannot work on {task}: {why}", command.robot),
-                });
-            }
+            self.refused(&command, &why, &mut events);
         }
         for id in starts {
             let Some(Started { task, robot, .. }) = self.execution.started.get(&id).cloned() else {
@@ -1411,6 +1388,38 @@ impl<'a, 'h> Run<'a, 'h> {
             }
         }
         Ok(events)
+    }
+
+    /// A command the world would not carry out: that robot drops the
+    /// subtask and keeps off its task from then on (an event: re-plan).
+    fn refused(&mut self, command: &world::Command, why: &str, events: &mut Vec<Event>) {
+        (self.journal)(&Entry::World {
+            t: self.now,
+            message: format!("{} refused a command: {why}", command.robot),
+        });
+        let id = match &command.kind {
+            world::CommandKind::Start(name) => self.execution.names.get(name).cloned(),
+            _ => self.execution.robot(&command.robot).and_then(|r| r.queue.front().cloned()),
+        };
+        if let world::CommandKind::Start(_) = &command.kind
+            && let Some(id) = &id
+        {
+            self.execution.started.remove(id);
+            self.free_robot(&command.robot, id);
+        }
+        // Not again: the robot drops the subtask, and keeps off its task.
+        if let Some(robot) = self.execution.robot_mut(&command.robot) {
+            robot.queue.clear();
+            robot.heading = None;
+        }
+        let task = id.as_ref().and_then(|id| self.execution.planned.get(id)).map(|p| p.task.clone());
+        if let Some(task) = task {
+            self.edits.push(Edit::Forbid { robot: command.robot.clone(), task: task.clone() });
+            events.push(Event {
+                kind: EventKind::SubtaskStatus,
+                what: format!("{} cannot work on {task}: {why}", command.robot),
+            });
+        }
     }
 
     // ------------------------------------------------------------ ending

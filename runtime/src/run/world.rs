@@ -59,6 +59,9 @@ pub struct Observations {
     pub subtasks: Vec<SubtaskStatus>,
     /// Robots that failed during the step.
     pub failures: Vec<String>,
+    /// Commands the robots would not carry out, and why (a world that
+    /// answers later than `apply`, like a fleet on the network).
+    pub refused: Vec<(Command, String)>,
 }
 
 /// How a world call failed.

@@ -1,8 +1,10 @@
 //! A plan as behavior trees: each robot's local plan as one BehaviorTree.CPP
-//! v4 tree (the XML that Nav2, PlanSys2 and Groot2 read), in one document.
+//! v4 tree, all in one document (Groot2 opens it; BehaviorTree.CPP registers
+//! every tree of it and instantiates a robot's by its id).
 //!
 //! A robot's tree is a `Sequence`: for each of its subtasks in plan order,
-//! the waits that release it, a `MoveTo` its location, and a `RunSkill`.
+//! a `MoveTo` its location (a robot goes at once, as the run sends it), the
+//! waits that release it there, and a `RunSkill`.
 //! The waits are the run's own release rules (see `run::execute`): the
 //! subtasks of its strategy it comes `after` that another robot does,
 //! finished; the tasks its task must follow, started (start-start) or
@@ -47,15 +49,17 @@ pub fn to_xml(problem: &Problem, plan: &Plan, title: &str) -> String {
         for &(j, at) in entries {
             let subtask = &problem.subtasks[j];
             let task = &problem.tasks[subtask.task];
+            let [x, y] = subtask.location;
+            let _ = writeln!(out, "      <MoveTo x=\"{x}\" y=\"{y}\"/>");
             if !tasks_begun.contains(&subtask.task) {
                 tasks_begun.push(subtask.task);
                 for &before in &task.start_after_start {
                     wait_task(&mut out, &problem.tasks[before].id, "started");
                 }
                 let mut finished: Vec<usize> = task.start_after_end.clone();
-                finished.extend(
-                    task.excluded.iter().filter(|&&other| task_start[other] < task_start[subtask.task]),
-                );
+                // The partners the plan starts first; a tie goes by task order.
+                let own = (task_start[subtask.task], subtask.task);
+                finished.extend(task.excluded.iter().filter(|&&other| (task_start[other], other) < own));
                 finished.sort_unstable();
                 finished.dedup();
                 for before in finished {
@@ -73,8 +77,6 @@ pub fn to_xml(problem: &Problem, plan: &Plan, title: &str) -> String {
                     );
                 }
             }
-            let [x, y] = subtask.location;
-            let _ = writeln!(out, "      <MoveTo x=\"{x}\" y=\"{y}\"/>");
             let _ = writeln!(
                 out,
                 "      <RunSkill skill=\"{}\" subtask=\"{}\" task=\"{}\" duration=\"{}\" planned_start=\"{:.3}\"/>",
