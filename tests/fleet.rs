@@ -60,6 +60,13 @@ fn agent(dir: &Path, name: &str, port: u16, robots: &[&str]) -> Child {
     spawn(dir, name, &args)
 }
 
+/// The three agents, `agent0` to `agent2`.
+fn all_agents(dir: &Path, port: u16) -> Agents {
+    Agents(
+        AGENTS.iter().enumerate().map(|(i, robots)| agent(dir, &format!("agent{i}"), port, robots)).collect(),
+    )
+}
+
 fn planner(dir: &Path, name: &str, port: u16) -> Child {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let log = dir.join(format!("{name}.jsonl"));
@@ -180,13 +187,7 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
     let port = free_port();
     let mut planners = Agents(vec![planner(&dir, "planner", port)]);
     let run = &mut planners.0[0];
-    let _agents = Agents(
-        AGENTS
-            .iter()
-            .enumerate()
-            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
-            .collect(),
-    );
+    let _agents = all_agents(&dir, port);
     let log = dir.join("planner.jsonl");
     wait_until(&log, 20.0);
     // A stranger on the link: garbage, an old schema, a message about another robot.
@@ -236,13 +237,7 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     let port = free_port();
     let mut planners = Agents(vec![planner(&dir, "planner", port)]);
     let run = &mut planners.0[0];
-    let mut agents = Agents(
-        AGENTS
-            .iter()
-            .enumerate()
-            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
-            .collect(),
-    );
+    let mut agents = all_agents(&dir, port);
     let log = dir.join("planner.jsonl");
     wait_until(&log, 40.0);
     let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
@@ -272,13 +267,7 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
 fn a_restarted_planner_finds_the_agents_again() {
     let dir = scratch("restart");
     let port = free_port();
-    let _agents = Agents(
-        AGENTS
-            .iter()
-            .enumerate()
-            .map(|(i, robots)| agent(&dir, &format!("agent{i}"), port, robots))
-            .collect(),
-    );
+    let _agents = all_agents(&dir, port);
     let mut planners = Agents(vec![planner(&dir, "first", port)]);
     let first = &mut planners.0[0];
     wait_until(&dir.join("first.jsonl"), 30.0);
