@@ -34,6 +34,8 @@ pub struct Recorder {
     live: Option<crate::live::Server>,
     channels: BTreeMap<String, u16>,
     schemas: BTreeMap<&'static str, u16>,
+    /// Each schema's text, worked out once.
+    schema_texts: BTreeMap<&'static str, String>,
     sequence: u32,
     robot_types: BTreeMap<String, String>,
     poses: BTreeMap<String, [f64; 2]>,
@@ -87,6 +89,7 @@ impl Recorder {
             live,
             channels: BTreeMap::new(),
             schemas: BTreeMap::new(),
+            schema_texts: BTreeMap::new(),
             sequence: 0,
             robot_types: robots.iter().map(|(id, kind, _)| (id.clone(), kind.clone())).collect(),
             poses: robots.iter().map(|(id, _, at)| (id.clone(), *at)).collect(),
@@ -205,14 +208,11 @@ impl Recorder {
             let kind = self.robot_types.get(robot).map_or("robot", String::as_str);
             let lost = self.lost.contains(robot);
             let colour = if lost { [0.5, 0.5, 0.5, 0.6] } else { palette(kind) };
-            entities.push(json!({
-                "timestamp": stamp, "frame_id": FRAME, "id": format!("robot/{robot}"),
-                "lifetime": time(0.0), "frame_locked": false,
-                "metadata": [{"key": "type", "value": kind}, {"key": "state", "value": if lost { "lost" } else { "alive" }}],
+            let state = if lost { "lost" } else { "alive" };
+            entities.push(entity(&stamp, format!("robot/{robot}"), &[("type", kind), ("state", state)], json!({
                 "cubes": [{"pose": pose_at(*pose, 0.4), "size": vec3(1.6, 1.6, 0.8), "color": rgba(colour)}],
                 "texts": [label(*pose, 1.6, robot)],
-                "arrows": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [], "models": [],
-            }));
+            })));
             // The rest of its plan: from where it is through each subtask yet to end.
             let mut points = vec![point(*pose, 0.1)];
             if !lost && let Some(plan) = self.plans.get(robot) {
@@ -224,25 +224,19 @@ impl Recorder {
                         .map(|at| point(at, 0.1)),
                 );
             }
-            entities.push(json!({
-                "timestamp": stamp, "frame_id": FRAME, "id": format!("path/{robot}"),
-                "lifetime": time(0.0), "frame_locked": false, "metadata": [],
+            entities.push(entity(&stamp, format!("path/{robot}"), &[], json!({
                 "lines": [{
                     "type": 0, "pose": pose_at([0.0, 0.0], 0.0), "thickness": 0.15, "scale_invariant": false,
                     "points": points, "color": rgba({ let [r, g, b, _] = colour; [r, g, b, 0.8] }),
                     "colors": [], "indices": [],
                 }],
-                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
-            }));
+            })));
         }
         for (id, (kind, at)) in self.features.iter().filter(|(f, _)| whole || features.contains(*f)) {
-            entities.push(json!({
-                "timestamp": stamp, "frame_id": FRAME, "id": format!("feature/{id}"),
-                "lifetime": time(0.0), "frame_locked": false, "metadata": [{"key": "kind", "value": kind}],
+            entities.push(entity(&stamp, format!("feature/{id}"), &[("kind", kind)], json!({
                 "spheres": [{"pose": pose_at(*at, 0.5), "size": vec3(1.2, 1.2, 1.2), "color": rgba([0.9, 0.3, 0.1, 0.9])}],
                 "texts": [label(*at, 1.4, &format!("{kind} {id}"))],
-                "arrows": [], "cubes": [], "cylinders": [], "lines": [], "triangles": [], "models": [],
-            }));
+            })));
         }
         self.write(SCENE_TOPIC, "foxglove.SceneUpdate", t, &json!({ "deletions": [], "entities": entities }));
     }
@@ -265,11 +259,12 @@ impl Recorder {
     ) -> mcap::McapResult<()> {
         let nanos = (t.max(0.0) * 1e9) as u64;
         let data = serde_json::to_vec(message).unwrap_or_default();
+        let text = self.schema_texts.entry(schema).or_insert_with(|| schema_text(schema));
         if let Some(writer) = self.writer.as_mut() {
             let schema_id = match self.schemas.get(schema) {
                 Some(&id) => id,
                 None => {
-                    let id = writer.add_schema(schema, "jsonschema", schema_text(schema).as_bytes())?;
+                    let id = writer.add_schema(schema, "jsonschema", text.as_bytes())?;
                     self.schemas.insert(schema, id);
                     id
                 }
@@ -292,7 +287,7 @@ impl Recorder {
             writer.write_to_known_channel(&header, &data)?;
         }
         if let Some(live) = self.live.as_mut() {
-            live.send(topic, schema, &schema_text(schema), nanos, data);
+            live.send(topic, schema, text, nanos, data);
         }
         Ok(())
     }
@@ -366,6 +361,21 @@ pub fn read_log(bytes: &[u8]) -> Result<(Vec<Entry>, bool), String> {
         return Err(format!("the recording holds no run log (no `start` entry on {LOG_TOPIC})"));
     }
     Ok((entries, cut || !bytes.ends_with(mcap::MAGIC)))
+}
+
+/// A scene entity in the map frame, kept until replaced, with the
+/// primitives `parts` gives and every other primitive list empty.
+fn entity(stamp: &Value, id: String, metadata: &[(&str, &str)], parts: Value) -> Value {
+    let metadata: Vec<Value> =
+        metadata.iter().map(|(key, value)| json!({ "key": key, "value": value })).collect();
+    let mut entity = json!({
+        "timestamp": stamp, "frame_id": FRAME, "id": id, "lifetime": time(0.0), "frame_locked": false,
+        "metadata": metadata,
+    });
+    for list in ["arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"] {
+        entity[list] = parts.get(list).cloned().unwrap_or_else(|| json!([]));
+    }
+    entity
 }
 
 fn time(t: f64) -> Value {

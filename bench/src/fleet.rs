@@ -10,9 +10,13 @@
 //!
 //! `cargo build --release && cargo run --release -p dexter-bench --bin bench-fleet [ROUND_TRIPS]`
 
+mod binary;
+
+use binary::{dexterc, root};
+
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -170,20 +174,6 @@ fn tcp_round_trips(trips: usize, size: usize) -> Vec<f64> {
     drop(stream);
     echo.join().unwrap();
     times
-}
-
-fn dexterc() -> PathBuf {
-    let exe = std::env::current_exe().expect("the bench knows where it is");
-    let path = exe.with_file_name("dexterc");
-    if !path.exists() {
-        eprintln!("bench-fleet: no `{}`: build it first (`cargo build --release`)", path.display());
-        std::process::exit(2);
-    }
-    path
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn spawn(args: &[&str]) -> Child {

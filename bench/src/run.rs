@@ -11,25 +11,15 @@
 //!
 //! `cargo build --release && cargo run --release -p dexter-bench --bin bench-run [SEEDS]`
 
+mod binary;
+
+use binary::{dexterc, root};
+
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
-
-fn dexterc() -> PathBuf {
-    let exe = std::env::current_exe().expect("the bench knows where it is");
-    let path = exe.with_file_name("dexterc");
-    if !path.exists() {
-        eprintln!("bench-run: no `{}`: build it first (`cargo build --release`)", path.display());
-        std::process::exit(2);
-    }
-    path
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 struct Outcome {
     /// Event kind to latencies (ms) of the batches it was in.

@@ -377,12 +377,7 @@ impl Agent<'_> {
             }
         }
         if playing.broken {
-            for served in joined.robots.values_mut() {
-                served.failed = true;
-            }
-            for report in reports.values_mut() {
-                report.failed = true;
-            }
+            // Each robot says so once; its token then goes.
             for robot in joined.robots.keys() {
                 reports.entry(robot.clone()).or_default().failed = true;
             }
