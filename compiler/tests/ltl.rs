@@ -149,6 +149,47 @@ proptest! {
     }
 }
 
+/// `e` with its propositions renamed into `props` (by index, modulo).
+fn rename(e: &Expr, props: &[&str]) -> Expr {
+    let kind = match &e.kind {
+        ExprKind::Prop(p) => {
+            let i = PROPS.iter().position(|q| q == p).unwrap_or(0);
+            ExprKind::Prop(props[i % props.len()].to_string())
+        }
+        ExprKind::Unary(op, x) => ExprKind::Unary(*op, Box::new(rename(x, props))),
+        ExprKind::Binary(op, a, b) => {
+            ExprKind::Binary(*op, Box::new(rename(a, props)), Box::new(rename(b, props)))
+        }
+        other => other.clone(),
+    };
+    Expr { kind, start: e.start, end: e.end }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+
+    /// Conjunctions of parts over disjoint propositions are translated
+    /// part by part and composed by the product: the same oracle holds.
+    #[test]
+    fn products_of_independent_parts_agree_with_the_oracle(
+        x in expr(), y in expr(), z in expr(), (prefix, cycle) in lasso(),
+    ) {
+        let parts = [rename(&x, &["a", "b"]), rename(&y, &["c", "d"]), rename(&z, &["e"])];
+        let both = |a: Expr, b: Expr| Expr { kind: ExprKind::Binary(BinaryOp::And, Box::new(a), Box::new(b)), start: 0, end: 0 };
+        let [a, b, c] = parts;
+        let e = both(both(a, b), c);
+        let mut ltl = Ltl::new();
+        let w = word(&mut ltl, &prefix, &cycle);
+        let letters: Vec<u8> = prefix.iter().chain(&cycle).copied().collect();
+        let expected = holds(&e, &letters, prefix.len(), 0);
+        let f = ltl.from_expr(&e);
+        let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
+        prop_assert_eq!(tgba.accepts(&w), expected, "automaton of {}", ltl.display(f));
+        let buchi = tgba.degeneralize();
+        prop_assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {}", ltl.display(f));
+    }
+}
+
 #[test]
 fn every_benchmark_formula_parses_and_round_trips() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/ltl");
@@ -186,4 +227,30 @@ fn absorption_keeps_conjunctions_of_recurrences_small() {
     assert_eq!(ltl.display(f), "G F a");
     let f = ltl.parse("a | G a").unwrap();
     assert_eq!(ltl.display(f), "a");
+}
+
+#[test]
+fn a_mission_of_rules_over_their_own_propositions_is_translated_part_by_part() {
+    use dexter_compiler::automata::product::independent_parts;
+    let mut ltl = Ltl::new();
+    let f = ltl
+        .parse(
+            "(G F exp) & G(insp & (fire -> F ext) & (hm -> F res)) & G((lf & sf) -> F(ext_sf & F ext_lf)) \
+             & G(hm -> X !fire)",
+        )
+        .unwrap();
+    let f = ltl.nnf(f);
+    let parts: Vec<String> = independent_parts(&mut ltl, f).iter().map(|&p| ltl.display(p)).collect();
+    // `hm` ties the last rule to the second; `ext` is not `ext_sf`.
+    assert_eq!(parts.len(), 3, "{parts:?}");
+    assert!(parts.iter().any(|p| p.contains("insp") && p.contains("X !fire")), "{parts:?}");
+    let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
+    let sets: usize = ["G F exp", "G((lf & sf) -> F(ext_sf & F ext_lf))"]
+        .iter()
+        .map(|text| {
+            let g = ltl.parse(text).unwrap();
+            Tgba::from_ltl(&mut ltl, g, 10_000).unwrap().acceptance_sets
+        })
+        .sum();
+    assert!(tgba.acceptance_sets > sets, "the parts' sets side by side");
 }

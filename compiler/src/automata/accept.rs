@@ -149,18 +149,18 @@ impl Tgba {
     /// The automaton without states from which no accepting cycle can be
     /// reached (their words are all rejected); state 0 stays, perhaps with
     /// no edges.
-    pub fn trim(&self) -> Tgba {
+    pub fn trim(self) -> Tgba {
         let info = self.sccs();
         let seeds: Vec<bool> = (0..self.states.len()).map(|s| info.accepting[info.of[s]]).collect();
         let useful = backward_closure(seeds, self.edges.iter().map(|e| (e.from, e.to)));
         if useful.iter().all(|&u| u) {
-            return self.clone();
+            return self;
         }
         let kept = Tgba {
-            states: self.states.clone(),
-            edges: self.edges.iter().filter(|e| useful[e.from] && useful[e.to]).cloned().collect(),
+            states: self.states,
+            edges: self.edges.into_iter().filter(|e| useful[e.from] && useful[e.to]).collect(),
             acceptance_sets: self.acceptance_sets,
-            props: self.props.clone(),
+            props: self.props,
         };
         kept.reachable()
     }

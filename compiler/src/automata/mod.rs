@@ -11,12 +11,14 @@
 //!
 //! Terms are simplified as they are built: contradictory literals drop a
 //! term, and a term implied by a weaker one with no more postponements is
-//! dropped (subsumption).
+//! dropped (subsumption). A conjunction of parts over propositions of their
+//! own is translated part by part and composed ([`product`]).
 
 pub mod accept;
 pub mod degeneralize;
 pub mod finite;
 pub mod output;
+pub mod product;
 pub mod reduce;
 pub mod simulate;
 
@@ -71,6 +73,8 @@ pub enum TranslationError {
     TooManyStates(usize),
     /// One state's obligations expand into more than this many terms.
     TooManyTerms(usize),
+    /// A product of parts would have more than this many edges.
+    TooManyEdges(usize),
 }
 
 /// The most terms one expansion may produce before translation gives up.
@@ -285,7 +289,16 @@ impl Tgba {
     pub fn from_ltl(ltl: &mut Ltl, f: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
         let initial = ltl.nnf(f);
         let initial = ltl.simplify(initial);
-        Self::tableau(ltl, initial, max_states)
+        let mut parts = product::independent_parts(ltl, initial).into_iter();
+        let first = parts.next().unwrap_or(initial);
+        let mut whole = Self::tableau(ltl, first, max_states)?;
+        let mut composed = false;
+        for part in parts {
+            let part = Self::tableau(ltl, part, max_states)?;
+            whole = whole.product(&part, ltl, max_states)?;
+            composed = true;
+        }
+        Ok(if composed { whole.trim().reduce().simulate() } else { whole })
     }
 
     /// The tableau translation of `initial`, in negation normal form.

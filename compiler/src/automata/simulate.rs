@@ -22,7 +22,7 @@ fn implies(a: &Label, b: &Label) -> bool {
 
 impl Tgba {
     /// The automaton reduced by direct simulation; state 0 stays initial.
-    pub fn simulate(&self) -> Tgba {
+    pub fn simulate(self) -> Tgba {
         let n = self.states.len();
         let mut by_source: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (i, edge) in self.edges.iter().enumerate() {
@@ -30,7 +30,7 @@ impl Tgba {
         }
         let degree = self.edges.len() / n.max(1) + 1;
         if n.saturating_mul(n).saturating_mul(degree * degree) > WORK_LIMIT {
-            return self.clone();
+            return self;
         }
         // sim[q * n + r]: r simulates q.
         let mut sim = vec![true; n * n];
