@@ -1,6 +1,6 @@
-//! The fleet link in the CLI: `dexterc run --fleet zenoh` (the run's world
-//! is the robots' agents on the network) and `dexterc robot` (an agent that
-//! plays its robots in a simulator of its own).
+//! The fleet link in the CLI: `dexterc run --fleet zenoh|ros2` (the run's
+//! world is the robots' agents on the network) and `dexterc robot` (an
+//! agent that plays its robots in a simulator of its own).
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -8,13 +8,30 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dexter_fleet::agent::{self, AgentOptions};
-use dexter_fleet::link::{FleetOptions, ZenohFleet};
+use dexter_fleet::bus::Middleware;
+use dexter_fleet::link::{FleetLink, FleetOptions};
 use dexter_runtime::run::world::World;
 
 use crate::run::LinkArgs;
 
 /// Where the planner listens unless told otherwise, and where agents connect.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// The middleware: dexter's own keys, or ROS 2 in the domain
+/// `ROS_DOMAIN_ID` names (0 when unset), as ROS's own tools do.
+fn middleware(ros2: bool) -> Result<Middleware, String> {
+    if !ros2 {
+        return Ok(Middleware::Zenoh);
+    }
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(text) if !text.trim().is_empty() => match text.trim().parse::<u16>() {
+            Ok(domain) if domain <= 232 => domain,
+            _ => return Err(format!("ROS_DOMAIN_ID is `{text}`: a ROS domain is a number from 0 to 232")),
+        },
+        _ => 0,
+    };
+    Ok(Middleware::Ros2 { domain })
+}
 
 /// The planner's side: waits for the agents, then is the run's world.
 pub fn open(
@@ -37,7 +54,8 @@ pub fn open(
     };
     if !quiet {
         eprintln!(
-            "fleet: mission `{mission}` on {}, waiting up to {:.0} s for {} robots",
+            "fleet: mission `{mission}`{} on {}, waiting up to {:.0} s for {} robots",
+            if link.ros2 { " over ROS 2" } else { "" },
             listen.iter().chain(&link.connect).cloned().collect::<Vec<_>>().join(", "),
             link.join_timeout,
             robots.len()
@@ -49,10 +67,11 @@ pub fn open(
         pace,
         scenario,
         join_timeout: Duration::from_secs_f64(link.join_timeout),
+        middleware: middleware(link.ros2)?,
         listen,
         connect: link.connect.clone(),
     };
-    let fleet = ZenohFleet::start(options, &mut |line| {
+    let fleet = FleetLink::start(options, &mut |line| {
         if !quiet {
             eprintln!("fleet: {line}");
         }
@@ -66,6 +85,7 @@ pub struct RobotArgs<'a> {
     pub mission: Option<&'a str>,
     pub connect: &'a [String],
     pub listen: &'a [String],
+    pub ros2: bool,
     pub sim: &'a str,
 }
 
@@ -93,9 +113,17 @@ pub fn robot(args: &RobotArgs) -> ExitCode {
     } else {
         args.connect.to_vec()
     };
+    let middleware = match middleware(args.ros2) {
+        Ok(middleware) => middleware,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let options = AgentOptions {
         robots: args.ids.to_vec(),
         mission: args.mission.map(str::to_string),
+        middleware,
         listen: args.listen.to_vec(),
         connect,
         tick: Duration::from_millis(20),

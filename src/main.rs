@@ -219,17 +219,17 @@ enum Command {
         /// Serve the run live to Foxglove (its WebSocket protocol) on this address.
         #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "HOST:PORT")]
         live: Option<String>,
-        /// `sim` (the simulator plays every robot) or `zenoh` (the robots are agents on the
-        /// network: `dexterc robot`).
+        /// `sim` (the simulator plays every robot), `zenoh` (the robots are agents on the
+        /// network: `dexterc robot`) or `ros2` (the same over ROS 2 topics, `ROS_DOMAIN_ID`).
         #[arg(long, value_enum, default_value = "sim")]
         fleet: FleetKind,
-        /// With `--fleet zenoh`: the endpoints to listen on (default tcp/127.0.0.1:7447).
+        /// With `--fleet zenoh|ros2`: the endpoints to listen on (default tcp/127.0.0.1:7447).
         #[arg(long)]
         listen: Vec<String>,
-        /// With `--fleet zenoh`: endpoints to connect to (a router, or agents that listen).
+        /// With `--fleet zenoh|ros2`: endpoints to connect to (a router, or agents that listen).
         #[arg(long)]
         connect: Vec<String>,
-        /// With `--fleet zenoh`: seconds to wait for every robot's agent; robots without one
+        /// With `--fleet zenoh|ros2`: seconds to wait for every robot's agent; robots without one
         /// then count as failed.
         #[arg(long)]
         join_timeout: Option<f64>,
@@ -240,7 +240,8 @@ enum Command {
         #[arg(long, hide = true)]
         generate_every_event: bool,
     },
-    /// A robot agent: joins a run over Zenoh and plays its robots in a simulator of its own.
+    /// A robot agent: joins a run over Zenoh or ROS 2 and plays its robots in a simulator of its
+    /// own.
     Robot {
         /// A robot this agent serves (repeat for several).
         #[arg(long = "id", required = true)]
@@ -256,6 +257,10 @@ enum Command {
         /// Endpoints to listen on, for a planner that connects.
         #[arg(long)]
         listen: Vec<String>,
+        /// `zenoh` (dexter's own keys) or `ros2` (ROS 2 topics, `ROS_DOMAIN_ID`), as the planner's
+        /// `--fleet`.
+        #[arg(long, value_enum, default_value = "zenoh")]
+        link: LinkKind,
         /// The world simulator plugin the agent plays its robots in.
         #[arg(long, default_value = "grid-world")]
         sim: String,
@@ -297,6 +302,14 @@ enum Command {
 enum FleetKind {
     Sim,
     Zenoh,
+    Ros2,
+}
+
+/// What carries a robot agent's messages.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LinkKind {
+    Zenoh,
+    Ros2,
 }
 
 #[derive(Subcommand)]
@@ -408,14 +421,16 @@ fn main() -> ExitCode {
             greedy,
             generate_every_event,
         } => {
-            if fleet != FleetKind::Zenoh
+            if fleet == FleetKind::Sim
                 && (!listen.is_empty() || !connect.is_empty() || join_timeout.is_some())
             {
-                eprintln!("error: --listen, --connect and --join-timeout go with --fleet zenoh");
+                eprintln!("error: --listen, --connect and --join-timeout go with --fleet zenoh or ros2");
                 return ExitCode::from(2);
             }
             let join_timeout = join_timeout.unwrap_or(30.0);
-            let link = (fleet == FleetKind::Zenoh).then_some(run::LinkArgs { listen, connect, join_timeout });
+            let ros2 = fleet == FleetKind::Ros2;
+            let link =
+                (fleet != FleetKind::Sim).then_some(run::LinkArgs { listen, connect, join_timeout, ros2 });
             let args = run::RunArgs {
                 mission: &file,
                 scenario: scenario.as_deref(),
@@ -438,8 +453,8 @@ fn main() -> ExitCode {
             };
             with_model(&file, |model, sources| run::run(model, sources, &args))
         }
-        Command::Robot { ids, mission, connect, listen, sim } => {
-            robot(&ids, mission.as_deref(), &connect, &listen, &sim)
+        Command::Robot { ids, mission, connect, listen, link, sim } => {
+            robot(&ids, mission.as_deref(), &connect, &listen, link == LinkKind::Ros2, &sim)
         }
         Command::Schedule { instance, time_limit, seed, out, progress } => {
             schedule::schedule(&schedule::ScheduleArgs {
@@ -494,13 +509,14 @@ fn robot(
     mission: Option<&str>,
     connect: &[String],
     listen: &[String],
+    ros2: bool,
     sim: &str,
 ) -> ExitCode {
-    fleet::robot(&fleet::RobotArgs { ids, mission, connect, listen, sim })
+    fleet::robot(&fleet::RobotArgs { ids, mission, connect, listen, ros2, sim })
 }
 
 #[cfg(not(feature = "fleet"))]
-fn robot(_: &[String], _: Option<&str>, _: &[String], _: &[String], _: &str) -> ExitCode {
+fn robot(_: &[String], _: Option<&str>, _: &[String], _: &[String], _: bool, _: &str) -> ExitCode {
     eprintln!("error: this build of dexterc has no fleet link (it was built without the `fleet` feature)");
     ExitCode::from(2)
 }

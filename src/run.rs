@@ -53,17 +53,19 @@ pub struct RunArgs<'a> {
     pub generate_every_event: bool,
     /// Print nothing (for `dexterc eval`).
     pub quiet: bool,
-    /// The robots are agents on the network (`--fleet zenoh`), not the simulator's.
+    /// The robots are agents on the network (`--fleet zenoh|ros2`), not the simulator's.
     pub link: Option<LinkArgs>,
 }
 
-/// How `dexterc run --fleet zenoh` reaches the robots' agents.
+/// How `dexterc run --fleet zenoh|ros2` reaches the robots' agents.
 #[cfg_attr(not(feature = "fleet"), allow(dead_code))]
 pub struct LinkArgs {
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     /// Seconds to wait for every robot's agent before starting without it.
     pub join_timeout: f64,
+    /// Over ROS 2 topics, not dexter's own keys.
+    pub ros2: bool,
 }
 
 /// Exit codes: 0 the run succeeded, 1 it ran but the mission was not

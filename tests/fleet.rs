@@ -4,7 +4,8 @@
 //! the end with three agents; an agent killed with SIGKILL mid-mission,
 //! its robots lost and their work done by the others; malformed and
 //! old-version messages dropped with a log line; a planner restarted while
-//! the agents stay up.
+//! the agents stay up. Over ROS 2 topics (`--fleet ros2`), scenario I to
+//! the end with an agent killed and bad messages on a status topic.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -51,9 +52,12 @@ fn spawn(dir: &Path, name: &str, args: &[&str]) -> Child {
         .unwrap()
 }
 
-fn agent(dir: &Path, name: &str, port: u16, robots: &[&str]) -> Child {
+/// The middleware of a test: `zenoh` or `ros2`.
+type Link = &'static str;
+
+fn agent(dir: &Path, name: &str, port: u16, robots: &[&str], link: Link) -> Child {
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut args = vec!["robot", "--connect", &endpoint];
+    let mut args = vec!["robot", "--link", link, "--connect", &endpoint];
     for robot in robots {
         args.extend(["--id", robot]);
     }
@@ -61,13 +65,17 @@ fn agent(dir: &Path, name: &str, port: u16, robots: &[&str]) -> Child {
 }
 
 /// The three agents, `agent0` to `agent2`.
-fn all_agents(dir: &Path, port: u16) -> Agents {
+fn all_agents(dir: &Path, port: u16, link: Link) -> Agents {
     Agents(
-        AGENTS.iter().enumerate().map(|(i, robots)| agent(dir, &format!("agent{i}"), port, robots)).collect(),
+        AGENTS
+            .iter()
+            .enumerate()
+            .map(|(i, robots)| agent(dir, &format!("agent{i}"), port, robots, link))
+            .collect(),
     )
 }
 
-fn planner(dir: &Path, name: &str, port: u16) -> Child {
+fn planner(dir: &Path, name: &str, port: u16, link: Link) -> Child {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let log = dir.join(format!("{name}.jsonl"));
     let metrics = dir.join(format!("{name}.metrics.json"));
@@ -80,7 +88,7 @@ fn planner(dir: &Path, name: &str, port: u16) -> Child {
             "--seed",
             "7",
             "--fleet",
-            "zenoh",
+            link,
             "--listen",
             &endpoint,
             "--pace",
@@ -185,9 +193,9 @@ impl Drop for Agents {
 fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
     let dir = scratch("three");
     let port = free_port();
-    let mut planners = Agents(vec![planner(&dir, "planner", port)]);
+    let mut planners = Agents(vec![planner(&dir, "planner", port, "zenoh")]);
     let run = &mut planners.0[0];
-    let _agents = all_agents(&dir, port);
+    let _agents = all_agents(&dir, port, "zenoh");
     let log = dir.join("planner.jsonl");
     wait_until(&log, 20.0);
     // A stranger on the link: garbage, an old schema, a message about another robot.
@@ -235,9 +243,9 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
 fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     let dir = scratch("kill");
     let port = free_port();
-    let mut planners = Agents(vec![planner(&dir, "planner", port)]);
+    let mut planners = Agents(vec![planner(&dir, "planner", port, "zenoh")]);
     let run = &mut planners.0[0];
-    let mut agents = all_agents(&dir, port);
+    let mut agents = all_agents(&dir, port, "zenoh");
     let log = dir.join("planner.jsonl");
     wait_until(&log, 40.0);
     let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
@@ -267,13 +275,13 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
 fn a_restarted_planner_finds_the_agents_again() {
     let dir = scratch("restart");
     let port = free_port();
-    let _agents = all_agents(&dir, port);
-    let mut planners = Agents(vec![planner(&dir, "first", port)]);
+    let _agents = all_agents(&dir, port, "zenoh");
+    let mut planners = Agents(vec![planner(&dir, "first", port, "zenoh")]);
     let first = &mut planners.0[0];
     wait_until(&dir.join("first.jsonl"), 30.0);
     first.kill().unwrap();
     first.wait().unwrap();
-    planners.0.push(planner(&dir, "second", port));
+    planners.0.push(planner(&dir, "second", port, "zenoh"));
     let status = finish(&mut planners.0[1], Duration::from_secs(150), "the second planner", &dir);
     let planner = stderr_of(&dir, "second");
     assert!(status.success(), "{planner}");
@@ -287,4 +295,79 @@ fn a_restarted_planner_finds_the_agents_again() {
     let lost: Vec<&str> =
         AGENTS.iter().flat_map(|a| a.iter()).copied().filter(|r| failure_time(&log, r).is_some()).collect();
     assert_eq!(lost, ["firefighting_ugv_2"], "only the scenario's own failure");
+}
+
+#[cfg(feature = "ros2")]
+#[test]
+fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() {
+    use dexter_fleet::bus::ros2::msgs;
+    use dexter_fleet::ros2_client::zenoh::{Context, ContextOptions};
+    use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+
+    let dir = scratch("ros2");
+    let port = free_port();
+    let mut planners = Agents(vec![planner(&dir, "planner", port, "ros2")]);
+    let run = &mut planners.0[0];
+    let mut agents = all_agents(&dir, port, "ros2");
+    let log = dir.join("planner.jsonl");
+    wait_until(&log, 20.0);
+    // A stranger's node on the planner's ROS graph: a status topic gets
+    // bytes that are no Status, another a Status of an old schema.
+    let config = dexter_fleet::bus::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
+    let context = Context::with_options(ContextOptions::new().zenoh_config(config)).unwrap();
+    let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+    let node = context.new_node(NodeName::new("/", "stranger").unwrap(), options).unwrap();
+    let status_topic = |robot: &str| {
+        let name = format!("/dexter/industrial_emergency/{robot}/status");
+        let kind = MessageTypeName::new("dexter_msgs", "Status");
+        node.create_topic(&Name::parse(&name).unwrap(), kind, &QosProfile::default())
+    };
+    let garbage = node.create_publisher::<String>(&status_topic("transport_ugv_1"), None).unwrap();
+    let old = node.create_publisher::<msgs::Status>(&status_topic("transport_ugv_2"), None).unwrap();
+    std::thread::sleep(Duration::from_millis(500)); // routes to the planner
+    garbage.publish("not a status".into()).unwrap();
+    let status = msgs::Status {
+        schema: "dexter-fleet/0".into(),
+        run: run_id(&dir),
+        robot: "transport_ugv_2".into(),
+        agent: "stranger".into(),
+        time: 0.0,
+        has_pose: false,
+        x: 0.0,
+        y: 0.0,
+        subtasks: vec![],
+        detections: vec![],
+        failed: true,
+        refused: vec![],
+    };
+    old.publish(status).unwrap();
+    drop((garbage, old, node, context));
+    wait_until(&log, 40.0);
+    let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
+    agents.0[2].kill().unwrap();
+    agents.0[2].wait().unwrap();
+    let status = finish(run, Duration::from_secs(150), "the planner", &dir);
+    let planner = stderr_of(&dir, "planner");
+    assert!(status.success(), "{planner}");
+    assert!(planner.contains("over ROS 2"), "{planner}");
+    let metrics = metrics(&dir, "planner");
+    assert_eq!(metrics["success"], true, "{metrics:#}");
+    assert_eq!(metrics["tasks_completed"], metrics["tasks_known"]);
+    let log = entries(&log);
+    for robots in &AGENTS[..2] {
+        assert!(robots.iter().any(|r| !started_on(&log, r, 0.0).is_empty()), "{robots:?} did nothing");
+    }
+    // The old-schema report said transport_ugv_2 failed: it was not heard.
+    assert_eq!(failure_time(&log, "transport_ugv_2"), None);
+    let lost = failure_time(&log, "suppression_uav_2").expect("the killed agent's robot fails");
+    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
+    for robot in AGENTS[2] {
+        assert!(started_on(&log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
+    }
+    let world: Vec<&str> =
+        log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
+    let topic = "/dexter/industrial_emergency/transport_ugv_1/status";
+    assert!(world.iter().any(|m| m.contains(topic) && m.contains("deserialization")), "{world:?}");
+    assert!(world.iter().any(|m| m.contains("schema `dexter-fleet/0`")), "{world:?}");
+    assert!(world.iter().any(|m| m.contains("suppression_uav_2's agent is gone")), "{world:?}");
 }

@@ -18,16 +18,11 @@
 //! follow (a bad scenario, a pace out of range) is logged and ignored.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
 use dexter_runtime::run::world::{Command, CommandKind, Observations, World, WorldError};
-use zenoh::Wait;
-use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::Subscriber;
-use zenoh::qos::CongestionControl;
-use zenoh::sample::Sample;
 
+use crate::bus::{self, Bus, Heard, Middleware};
 use crate::protocol::{
     self, Commands, RunAnnouncement, SCHEMA, Status, WireDetection, WireRefusal, WireState, WireSubtask,
 };
@@ -43,6 +38,7 @@ pub struct AgentOptions {
     /// Join only this mission's runs; `None`: the first run that lists one
     /// of the robots.
     pub mission: Option<String>,
+    pub middleware: Middleware,
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     /// Wall time between reports.
@@ -54,8 +50,8 @@ pub type OpenWorld<'a> = dyn FnMut(&serde_json::Value) -> Result<Box<dyn World>,
 
 /// A robot this agent serves in the current run.
 struct Served {
-    token: Option<LivelinessToken>,
-    _commands: Subscriber<()>,
+    /// Shown alive on the bus (not yet failed).
+    alive: bool,
     last_seq: u64,
     failed: bool,
     pose: Option<[f64; 2]>,
@@ -87,11 +83,11 @@ struct Playing {
 }
 
 struct Agent<'a> {
-    session: zenoh::Session,
+    bus: Box<dyn Bus>,
     options: &'a AgentOptions,
     id: String,
-    commands_in: mpsc::Sender<(String, Sample)>,
-    commands: Receiver<(String, Sample)>,
+    /// Commands heard, for the next tick of the run.
+    commands: Vec<(String, Commands)>,
     joined: Option<Joined>,
     /// Runs refused, so each is logged once.
     refused_runs: BTreeSet<String>,
@@ -107,48 +103,32 @@ pub fn serve(
     if options.robots.is_empty() {
         return Err("an agent needs at least one robot (--id)".into());
     }
-    if let Some(robot) = options.robots.iter().find(|r| !protocol::valid_key_segment(r)) {
-        return Err(format!(
-            "robot `{robot}` cannot be named on the fleet link: letters, digits, `_`, `-`, `.`"
-        ));
+    let mut bus = bus::open(&options.middleware, &options.listen, &options.connect)?;
+    for robot in &options.robots {
+        bus.check_name("robot", robot)?;
     }
-    if let Some(mission) = &options.mission
-        && !protocol::valid_key_segment(mission)
-    {
-        return Err(format!("`{mission}` cannot name a mission on the fleet link"));
+    if let Some(mission) = &options.mission {
+        bus.check_name("mission", mission)?;
     }
-    let session = crate::open_session(&options.listen, &options.connect)?;
-    let key = options.mission.as_deref().map_or(protocol::ANY_RUN_KEY.to_string(), protocol::run_key);
-    let (announcements_in, announcements) = mpsc::channel();
-    let _announcements = session
-        .declare_subscriber(key)
-        .callback(move |sample| {
-            let _ = announcements_in.send(sample);
-        })
-        .wait()
-        .map_err(|e| format!("zenoh: cannot subscribe: {e}"))?;
-    let (commands_in, commands) = mpsc::channel();
+    bus.watch_runs(options.mission.as_deref())?;
     let mut agent = Agent {
-        session,
+        bus,
         options,
         id: format!("{:x}-{:x}", crate::link::now_ms(), std::process::id()),
-        commands_in,
-        commands,
+        commands: Vec::new(),
         joined: None,
         refused_runs: BTreeSet::new(),
     };
     log(&format!("serving {}; waiting for a run", options.robots.join(", ")));
     while !stop() {
         let tick = Instant::now();
-        while let Ok(sample) = announcements.try_recv() {
-            let announcement: RunAnnouncement = match protocol::decode(&sample.payload().to_bytes()) {
-                Ok(a) => a,
-                Err(why) => {
-                    log(&format!("dropped a message on `{}`: {why}", sample.key_expr().as_str()));
-                    continue;
-                }
-            };
-            agent.consider(announcement, open_world, log);
+        for heard in agent.bus.take() {
+            match heard {
+                Heard::Run(announcement) => agent.consider(announcement, open_world, log),
+                Heard::Commands { robot, commands } => agent.commands.push((robot, commands)),
+                Heard::Dropped { on, why } => log(&format!("dropped a message on `{on}`: {why}")),
+                Heard::Status { .. } | Heard::Alive { .. } => {}
+            }
         }
         agent.check_silence(log);
         agent.play(log);
@@ -208,12 +188,13 @@ impl Agent<'_> {
                 return;
             }
         };
-        let mut robots = match self.joined.take() {
-            Some(previous) => previous.robots,
-            None => BTreeMap::new(),
-        };
-        // Robots the new run does not list are withdrawn.
-        robots.retain(|robot, _| ours.contains(robot));
+        if let Some(previous) = self.joined.take() {
+            // Robots the new run does not list are withdrawn.
+            for robot in previous.robots.keys().filter(|r| !ours.contains(r)) {
+                self.bus.withdraw(&previous.mission, robot);
+            }
+        }
+        let mut robots = BTreeMap::new();
         for robot in &ours {
             if let Err(e) = self.serve_robot(&mut robots, &announcement.mission, robot) {
                 log(&e);
@@ -235,42 +216,19 @@ impl Agent<'_> {
         self.joined = Some(joined);
     }
 
-    /// Subscribes to a robot's commands, then declares its token (so no
-    /// command sent once the planner sees the token is missed); a robot
-    /// that failed last run is fresh in this one.
+    /// Hears a robot's commands and shows it alive; a robot that failed
+    /// last run is fresh in this one.
     fn serve_robot(
-        &self,
+        &mut self,
         robots: &mut BTreeMap<String, Served>,
         mission: &str,
         robot: &str,
     ) -> Result<(), String> {
-        if let Some(served) = robots.get_mut(robot) {
-            served.last_seq = 0;
-            served.failed = false;
-            served.pose = None;
-            served.last_report = None;
-            served.running.clear();
-            if served.token.is_none() {
-                served.token = Some(self.token(mission, robot)?);
-            }
-            return Ok(());
-        }
-        let sender = self.commands_in.clone();
-        let name = robot.to_string();
-        let commands = self
-            .session
-            .declare_subscriber(protocol::commands_key(mission, robot))
-            .callback(move |sample| {
-                let _ = sender.send((name.clone(), sample));
-            })
-            .wait()
-            .map_err(|e| format!("zenoh: cannot subscribe to {robot}'s commands: {e}"))?;
-        let token = self.token(mission, robot)?;
+        self.bus.serve(mission, robot)?;
         robots.insert(
             robot.to_string(),
             Served {
-                token: Some(token),
-                _commands: commands,
+                alive: true,
                 last_seq: 0,
                 failed: false,
                 pose: None,
@@ -279,14 +237,6 @@ impl Agent<'_> {
             },
         );
         Ok(())
-    }
-
-    fn token(&self, mission: &str, robot: &str) -> Result<LivelinessToken, String> {
-        self.session
-            .liveliness()
-            .declare_token(protocol::alive_key(mission, robot))
-            .wait()
-            .map_err(|e| format!("zenoh: cannot declare {robot}'s token: {e}"))
     }
 
     /// A run whose planner went quiet: the robots stop where they are.
@@ -307,20 +257,12 @@ impl Agent<'_> {
             // Joined, not started: say so, so the planner counts the robots
             // in; commands wait in their queue for the start.
             if !joined.ended {
-                report(&self.session, &self.id, joined, 0.0, BTreeMap::new(), log);
+                report(self.bus.as_mut(), &self.id, joined, 0.0, BTreeMap::new(), log);
             }
             return;
         }
         let mut reports: BTreeMap<String, Report> = BTreeMap::new();
-        while let Ok((robot, sample)) = self.commands.try_recv() {
-            let key = sample.key_expr().as_str().to_string();
-            let message: Commands = match protocol::decode(&sample.payload().to_bytes()) {
-                Ok(m) => m,
-                Err(why) => {
-                    log(&format!("dropped a message on `{key}`: {why}"));
-                    continue;
-                }
-            };
+        for (robot, message) in std::mem::take(&mut self.commands) {
             let Some(served) = joined.robots.get_mut(&robot) else { continue };
             if message.run != joined.run || served.failed || joined.ended {
                 continue;
@@ -383,13 +325,13 @@ impl Agent<'_> {
             }
         }
         let time = playing.time;
-        report(&self.session, &self.id, joined, time, reports, log);
+        report(self.bus.as_mut(), &self.id, joined, time, reports, log);
     }
 }
 
 /// Each robot's report, when it has news or is due one.
 fn report(
-    session: &zenoh::Session,
+    bus: &mut dyn Bus,
     agent: &str,
     joined: &mut Joined,
     time: f64,
@@ -403,7 +345,7 @@ fn report(
             (a, b) => a.is_some() != b.is_some(),
         };
         let due = served.last_report.is_none_or(|(at, last)| at.elapsed() >= HEARTBEAT || moved(last));
-        if served.token.is_none() || (report.is_empty() && !due) {
+        if !served.alive || (report.is_empty() && !due) {
             continue;
         }
         let status = Status {
@@ -418,19 +360,15 @@ fn report(
             failed: report.failed,
             refused: report.refused,
         };
-        let key = protocol::status_key(&joined.mission, robot);
-        let sent =
-            session.put(key, protocol::encode(&status)).congestion_control(CongestionControl::Block).wait();
-        if let Err(e) = sent {
+        if let Err(e) = bus.send_status(&joined.mission, &status) {
             log(&format!("{robot}: a report was not sent: {e}"));
         }
         served.last_report = Some((Instant::now(), served.pose));
         if status.failed {
             served.failed = true;
-            if let Some(token) = served.token.take() {
-                let _ = token.undeclare().wait();
-            }
-            log(&format!("{robot} failed; its token is withdrawn"));
+            served.alive = false;
+            bus.withdraw(&joined.mission, robot);
+            log(&format!("{robot} failed; it is withdrawn from the link"));
         }
     }
 }
@@ -497,7 +435,7 @@ fn sort(
         }
         reports.entry(status.robot.clone()).or_default().subtasks.push(wire);
     }
-    let carrier = robots.iter().find(|(_, s)| !s.failed && s.token.is_some()).map(|(r, _)| r.clone());
+    let carrier = robots.iter().find(|(_, s)| !s.failed && s.alive).map(|(r, _)| r.clone());
     for detection in &observations.detections {
         let by = if robots.get(&detection.by).is_some_and(|s| !s.failed) {
             Some(detection.by.clone())

@@ -1,5 +1,6 @@
 //! The planner's side of the fleet link: a [`World`] whose robots are
-//! agents on the network. Commands go out per robot, numbered, never
+//! agents on the network, reached through a [`Bus`] (dexter's own Zenoh
+//! keys, or ROS 2 topics). Commands go out per robot, numbered, never
 //! dropped under congestion; a step waits for the wall clock to reach the
 //! step's simulated time (`pace` simulated seconds per second) and returns
 //! what the agents reported meanwhile. A robot whose liveliness token goes,
@@ -16,17 +17,13 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use dexter_runtime::run::world::{Command, Observations, Saved, World, WorldError};
-use zenoh::Wait;
-use zenoh::pubsub::Subscriber;
-use zenoh::qos::CongestionControl;
-use zenoh::sample::{Sample, SampleKind};
 
-use crate::protocol::{self, Commands, RunAnnouncement, SCHEMA, Status, WireCommand};
+use crate::bus::{self, Announcer, Bus, Heard, Middleware};
+use crate::protocol::{Commands, RunAnnouncement, SCHEMA, Status, WireCommand};
 
 /// How often the run is announced.
 pub const ANNOUNCE_EVERY: Duration = Duration::from_millis(500);
@@ -45,20 +42,19 @@ pub struct FleetOptions {
     /// How long to wait for every robot's agent before starting without
     /// the missing ones (they fail at time 0); at most a day.
     pub join_timeout: Duration,
+    pub middleware: Middleware,
     pub listen: Vec<String>,
     pub connect: Vec<String>,
 }
 
-pub struct ZenohFleet {
-    session: zenoh::Session,
+pub struct FleetLink {
+    bus: Box<dyn Bus>,
+    announce: Announcer,
     announcement: Arc<Mutex<RunAnnouncement>>,
     announcing: Arc<AtomicBool>,
     mission: String,
     run: String,
     pace: f64,
-    status: Receiver<Sample>,
-    alive: Receiver<Sample>,
-    _subscribers: [Subscriber<()>; 2],
     robots: BTreeSet<String>,
     /// Wall time of simulated time 0, from the first step.
     began: Option<Instant>,
@@ -74,46 +70,23 @@ pub struct ZenohFleet {
     noted: BTreeMap<String, Instant>,
 }
 
-impl ZenohFleet {
+impl FleetLink {
     /// Opens the session, announces the run and waits (up to the join
     /// timeout) for an agent per robot; `progress` hears who joined.
-    pub fn start(options: FleetOptions, progress: &mut dyn FnMut(&str)) -> Result<ZenohFleet, String> {
-        if !protocol::valid_key_segment(&options.mission) {
-            return Err(format!(
-                "`{}` cannot name a mission on the fleet link: letters, digits, `_`, `-` and `.` only",
-                options.mission
-            ));
-        }
-        if let Some(robot) = options.robots.iter().find(|r| !protocol::valid_key_segment(r)) {
-            return Err(format!("robot `{robot}` cannot be named on the fleet link"));
-        }
+    pub fn start(options: FleetOptions, progress: &mut dyn FnMut(&str)) -> Result<FleetLink, String> {
         if !(options.pace.is_finite() && (1e-3..=1e6).contains(&options.pace)) {
             return Err("a fleet runs in real time: --pace must be between 0.001 and 1000000".into());
         }
         if options.join_timeout > Duration::from_secs(86_400) {
             return Err("--join-timeout is at most a day (86400 s)".into());
         }
-        let session = crate::open_session(&options.listen, &options.connect)?;
-        let zerr = |e: zenoh::Error| format!("zenoh: {e}");
-        // Callbacks into unbounded channels: the network never waits for the loop.
-        let (alive_in, alive) = mpsc::channel();
-        let alive_subscriber = session
-            .liveliness()
-            .declare_subscriber(protocol::all_alive_key(&options.mission))
-            .history(true)
-            .callback(move |sample| {
-                let _ = alive_in.send(sample);
-            })
-            .wait()
-            .map_err(zerr)?;
-        let (status_in, status) = mpsc::channel();
-        let status_subscriber = session
-            .declare_subscriber(protocol::all_status_key(&options.mission))
-            .callback(move |sample| {
-                let _ = status_in.send(sample);
-            })
-            .wait()
-            .map_err(zerr)?;
+        let mut bus = bus::open(&options.middleware, &options.listen, &options.connect)?;
+        bus.check_name("mission", &options.mission)?;
+        for robot in &options.robots {
+            bus.check_name("robot", robot)?;
+        }
+        bus.watch_robots(&options.mission, &options.robots)?;
+        let announce = bus.announcer(&options.mission)?;
         let run = format!("{:x}-{:x}", now_ms(), std::process::id());
         let announcement = Arc::new(Mutex::new(RunAnnouncement {
             schema: SCHEMA.into(),
@@ -126,17 +99,15 @@ impl ZenohFleet {
             ended: false,
         }));
         let announcing = Arc::new(AtomicBool::new(true));
-        spawn_announcer(session.clone(), announcement.clone(), announcing.clone());
-        let mut fleet = ZenohFleet {
-            session,
+        spawn_announcer(announce.clone(), announcement.clone(), announcing.clone());
+        let mut fleet = FleetLink {
+            bus,
+            announce,
             announcement,
             announcing,
             mission: options.mission.clone(),
             run,
             pace: options.pace,
-            status,
-            alive,
-            _subscribers: [alive_subscriber, status_subscriber],
             robots: options.robots.iter().cloned().collect(),
             began: None,
             time: 0.0,
@@ -168,29 +139,30 @@ impl ZenohFleet {
             if left.is_zero() {
                 break;
             }
-            if let Ok(sample) = self.alive.recv_timeout(left.min(Duration::from_millis(20))) {
-                let Some(robot) = protocol::robot_of(sample.key_expr().as_str()).map(str::to_string) else {
-                    continue;
-                };
-                if !self.robots.contains(&robot) {
-                    self.note(
-                        &robot,
-                        format!("an agent offers `{robot}`, which is not in this fleet: ignored"),
-                    );
-                    continue;
-                }
-                match sample.kind() {
-                    SampleKind::Put => tokens.insert(robot),
-                    SampleKind::Delete => tokens.remove(&robot),
-                };
-            }
-            while let Ok(sample) = self.status.try_recv() {
-                if let Ok(status) = protocol::decode::<Status>(&sample.payload().to_bytes())
-                    && status.run == self.run
-                    && protocol::robot_of(sample.key_expr().as_str()) == Some(status.robot.as_str())
-                {
-                    self.agents.entry(status.robot.clone()).or_insert(status.agent);
-                    on_run.insert(status.robot);
+            std::thread::sleep(left.min(Duration::from_millis(10)));
+            for heard in self.bus.take() {
+                match heard {
+                    Heard::Alive { robot, .. } if !self.robots.contains(&robot) => {
+                        let message =
+                            format!("an agent offers `{robot}`, which is not in this fleet: ignored");
+                        self.note(&robot, message);
+                    }
+                    Heard::Alive { robot, alive: true } => {
+                        tokens.insert(robot);
+                    }
+                    Heard::Alive { robot, alive: false } => {
+                        tokens.remove(&robot);
+                    }
+                    Heard::Status { robot, status, .. }
+                        if status.run == self.run && status.robot == robot =>
+                    {
+                        self.agents.entry(robot.clone()).or_insert(status.agent);
+                        on_run.insert(robot);
+                    }
+                    Heard::Dropped { on, why } => {
+                        self.note(&on, format!("dropped a message on `{on}`: {why}"))
+                    }
+                    _ => {}
                 }
             }
             for robot in tokens.intersection(&on_run) {
@@ -224,113 +196,109 @@ impl ZenohFleet {
         &self.run
     }
 
-    /// What came since the last step. Reports first: a robot that says it
-    /// failed then drops its token, which is no news.
+    /// What came since the last step, in order: a robot that says it
+    /// failed then withdraws, which is no news.
     fn drain(&mut self, into: &mut Observations, poses: &mut BTreeMap<String, [f64; 2]>) {
-        while let Ok(sample) = self.status.try_recv() {
-            let key = sample.key_expr().as_str().to_string();
-            let status: Status = match protocol::decode(&sample.payload().to_bytes()) {
-                Ok(status) => status,
-                Err(why) => {
-                    self.note(&key, format!("dropped a message on `{key}`: {why}"));
-                    continue;
-                }
-            };
-            if status.run != self.run {
-                continue; // an agent still on an earlier run
-            }
-            if protocol::robot_of(&key) != Some(status.robot.as_str()) {
-                self.note(&key, format!("dropped a message on `{key}`: it is about `{}`", status.robot));
-                continue;
-            }
-            if !self.robots.contains(&status.robot) {
-                self.note(
-                    &key,
-                    format!("dropped a message on `{key}`: `{}` is not in this fleet", status.robot),
-                );
-                continue;
-            }
-            if self.lost.contains(&status.robot) {
-                continue;
-            }
-            match self.agents.get(&status.robot) {
-                None => {
-                    self.agents.insert(status.robot.clone(), status.agent.clone());
-                }
-                Some(first) if *first != status.agent => {
-                    let message = format!(
-                        "two agents speak for {} ({first} and {}): only the first is heard",
-                        status.robot, status.agent
-                    );
-                    self.note(&format!("agents of {}", status.robot), message);
-                    continue;
-                }
-                Some(_) => {}
-            }
-            if let Some(pose) = status.pose {
-                poses.insert(status.robot.clone(), pose);
-            }
-            into.subtasks.extend(status.subtasks.iter().map(|s| s.to_status(&status.robot)));
-            for d in &status.detections {
-                // Every agent's copy of the world may see a feature; the
-                // fleet reports it once.
-                if self.detected.insert(d.id.clone()) {
-                    into.detections.push(d.to_detection());
-                }
-            }
-            for refusal in &status.refused {
-                into.refused.push((refusal.command.to_command(&status.robot), refusal.why.clone()));
-            }
-            if status.failed {
-                self.lose(&status.robot);
-            }
-        }
-        while let Ok(sample) = self.alive.try_recv() {
-            let Some(robot) = protocol::robot_of(sample.key_expr().as_str()).map(str::to_string) else {
-                continue;
-            };
-            if !self.robots.contains(&robot) {
-                continue;
-            }
-            match sample.kind() {
-                SampleKind::Delete => {
-                    if !self.lost.contains(&robot) {
-                        self.notes
-                            .push(format!("{robot}'s agent is gone (its liveliness token was dropped)"));
-                    }
-                    self.lose(&robot);
-                }
-                SampleKind::Put if self.lost.contains(&robot) => self
-                    .note(&robot, format!("{robot}'s agent is back, but a robot lost stays out of this run")),
-                SampleKind::Put => {}
+        for heard in self.bus.take() {
+            match heard {
+                Heard::Status { robot, on, status } => self.absorb(&robot, &on, status, into, poses),
+                Heard::Alive { robot, alive } => self.alive(robot, alive),
+                Heard::Dropped { on, why } => self.note(&on, format!("dropped a message on `{on}`: {why}")),
+                Heard::Run(_) | Heard::Commands { .. } => {}
             }
         }
     }
 
-    fn put(&self, key: String, bytes: Vec<u8>) -> Result<(), zenoh::Error> {
-        self.session.put(key, bytes).congestion_control(CongestionControl::Block).wait()
+    /// One robot's report, heard on `channel`'s robot, on the key or topic `on`.
+    fn absorb(
+        &mut self,
+        channel: &str,
+        on: &str,
+        status: Status,
+        into: &mut Observations,
+        poses: &mut BTreeMap<String, [f64; 2]>,
+    ) {
+        if status.run != self.run {
+            return; // an agent still on an earlier run
+        }
+        if channel != status.robot {
+            let message = format!("dropped a message on `{on}`: it is about `{}`", status.robot);
+            self.note(on, message);
+            return;
+        }
+        if !self.robots.contains(&status.robot) {
+            let message = format!("dropped a message on `{on}`: `{}` is not in this fleet", status.robot);
+            self.note(on, message);
+            return;
+        }
+        if self.lost.contains(&status.robot) {
+            return;
+        }
+        match self.agents.get(&status.robot) {
+            None => {
+                self.agents.insert(status.robot.clone(), status.agent.clone());
+            }
+            Some(first) if *first != status.agent => {
+                let message = format!(
+                    "two agents speak for {} ({first} and {}): only the first is heard",
+                    status.robot, status.agent
+                );
+                self.note(&format!("agents of {}", status.robot), message);
+                return;
+            }
+            Some(_) => {}
+        }
+        if let Some(pose) = status.pose {
+            poses.insert(status.robot.clone(), pose);
+        }
+        into.subtasks.extend(status.subtasks.iter().map(|s| s.to_status(&status.robot)));
+        for d in &status.detections {
+            // Every agent's copy of the world may see a feature; the
+            // fleet reports it once.
+            if self.detected.insert(d.id.clone()) {
+                into.detections.push(d.to_detection());
+            }
+        }
+        for refusal in &status.refused {
+            into.refused.push((refusal.command.to_command(&status.robot), refusal.why.clone()));
+        }
+        if status.failed {
+            self.lose(&status.robot);
+        }
+    }
+
+    /// A robot's agent appeared or went.
+    fn alive(&mut self, robot: String, alive: bool) {
+        if !self.robots.contains(&robot) {
+            return;
+        }
+        if !alive {
+            if !self.lost.contains(&robot) {
+                self.notes.push(format!("{robot}'s agent is gone (its liveliness was withdrawn)"));
+            }
+            self.lose(&robot);
+        } else if self.lost.contains(&robot) {
+            self.note(&robot, format!("{robot}'s agent is back, but a robot lost stays out of this run"));
+        }
     }
 }
 
 /// Announces the run every `ANNOUNCE_EVERY` until `announcing` goes false.
 fn spawn_announcer(
-    session: zenoh::Session,
+    announce: Announcer,
     announcement: Arc<Mutex<RunAnnouncement>>,
     announcing: Arc<AtomicBool>,
 ) {
     std::thread::spawn(move || {
         while announcing.load(Ordering::SeqCst) {
-            let (key, bytes) = {
-                let a = announcement.lock().unwrap_or_else(|p| p.into_inner());
-                (protocol::run_key(&a.mission), protocol::encode(&*a))
-            };
-            let _ = session.put(key, bytes).wait();
+            let current = announcement.lock().unwrap_or_else(|p| p.into_inner()).clone();
+            let _ = announce(&current);
             std::thread::sleep(ANNOUNCE_EVERY);
         }
     });
 }
 
-impl World for ZenohFleet {
+impl World for FleetLink {
     fn apply(&mut self, commands: &[Command]) -> Result<(), WorldError> {
         let mut by_robot: BTreeMap<&str, Vec<WireCommand>> = BTreeMap::new();
         for command in commands {
@@ -352,8 +320,7 @@ impl World for ZenohFleet {
                 time: self.time,
                 commands,
             };
-            self.put(protocol::commands_key(&self.mission, robot), protocol::encode(&message))
-                .map_err(|e| WorldError::Lost(format!("zenoh: {e}")))?;
+            self.bus.send_commands(&self.mission, robot, &message).map_err(WorldError::Lost)?;
         }
         Ok(())
     }
@@ -365,13 +332,12 @@ impl World for ZenohFleet {
                 // Simulated time starts now, after the first plan.
                 let began = Instant::now();
                 self.began = Some(began);
-                let bytes = {
+                let started = {
                     let mut a = self.announcement.lock().unwrap_or_else(|p| p.into_inner());
                     a.started_ms = Some(now_ms());
-                    protocol::encode(&*a)
+                    a.clone()
                 };
-                self.put(protocol::run_key(&self.mission), bytes)
-                    .map_err(|e| WorldError::Lost(format!("zenoh: {e}")))?;
+                (self.announce)(&started).map_err(WorldError::Lost)?;
                 began
             }
         };
@@ -406,16 +372,16 @@ impl World for ZenohFleet {
     }
 }
 
-impl Drop for ZenohFleet {
+impl Drop for FleetLink {
     /// The end of the run, announced: agents stop their robots.
     fn drop(&mut self) {
         self.announcing.store(false, Ordering::SeqCst);
-        let bytes = {
+        let ended = {
             let mut a = self.announcement.lock().unwrap_or_else(|p| p.into_inner());
             a.ended = true;
-            protocol::encode(&*a)
+            a.clone()
         };
-        let _ = self.put(protocol::run_key(&self.mission), bytes);
+        let _ = (self.announce)(&ended);
     }
 }
 

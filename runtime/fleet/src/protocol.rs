@@ -194,11 +194,19 @@ pub fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Rejecte
     let value: serde_json::Value =
         serde_json::from_slice(bytes).map_err(|e| Rejected(format!("not JSON: {e}")))?;
     match value.get("schema").and_then(|s| s.as_str()) {
-        Some(SCHEMA) => {}
-        Some(other) => return Err(Rejected(format!("schema `{other}`, this build speaks `{SCHEMA}`"))),
+        Some(schema) => check_schema(schema)?,
         None => return Err(Rejected(format!("no `schema` field (expected `{SCHEMA}`)"))),
     }
     serde_json::from_value(value).map_err(|e| Rejected(format!("not a valid message: {e}")))
+}
+
+/// A message's schema version checked against this build's.
+pub fn check_schema(schema: &str) -> Result<(), Rejected> {
+    if schema == SCHEMA {
+        Ok(())
+    } else {
+        Err(Rejected(format!("schema `{schema}`, this build speaks `{SCHEMA}`")))
+    }
 }
 
 pub fn encode<T: Serialize>(message: &T) -> Vec<u8> {

@@ -1,8 +1,10 @@
-//! The fleet link in one process: a planner-side `ZenohFleet` and an agent
-//! thread over loopback, the agent's world a toy one. A robot nobody serves
-//! fails at the start; commands reach the agent's world, its poses and
-//! subtask reports come back, and so do its refusals; a robot's failure in
-//! the agent's world is reported once; a robot not in the fleet is refused.
+//! The fleet link in one process, on each middleware: a planner-side
+//! `FleetLink` and an agent thread over loopback, the agent's world a toy
+//! one. A robot nobody serves fails at the start; commands reach the
+//! agent's world, its poses and subtask reports come back, and so do its
+//! refusals; a robot's failure in the agent's world is reported once; a
+//! robot not in the fleet is refused; commands out of order or garbled
+//! are dropped with a line.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -10,7 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dexter_fleet::agent::{self, AgentOptions};
-use dexter_fleet::link::{FleetOptions, ZenohFleet};
+use dexter_fleet::bus::Middleware;
+use dexter_fleet::link::{FleetLink, FleetOptions};
 use dexter_runtime::run::world::{
     Command, CommandKind, Observations, Saved, SubtaskState, SubtaskStatus, World, WorldError,
 };
@@ -67,8 +70,68 @@ impl World for Toy {
     }
 }
 
+/// Sends robot `a` of mission `toy` commands numbered 0 and 1 (both old by
+/// now) and a message that is not commands, straight to the agent.
+type Stranger = fn(run: &str, agent_endpoint: &str);
+
 #[test]
-fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
+fn over_zenoh_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
+    exercise(Middleware::Zenoh, |run, agent_endpoint| {
+        use dexter_fleet::zenoh::Wait;
+        let stranger = dexter_fleet::open_session(&[], &[agent_endpoint.to_string()]).unwrap();
+        let key = dexter_fleet::protocol::commands_key("toy", "a");
+        for seq in [0, 1] {
+            let message = serde_json::json!({
+                "schema": "dexter-fleet/1", "run": run, "seq": seq, "time": 0.0,
+                "commands": [{"kind": "move_to", "x": 9.0, "y": 9.0}],
+            });
+            stranger.put(&key, message.to_string()).wait().unwrap();
+        }
+        stranger.put(&key, "{oops").wait().unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    });
+}
+
+#[cfg(feature = "ros2")]
+#[test]
+fn over_ros2_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
+    exercise(Middleware::Ros2 { domain: 0 }, |run, agent_endpoint| {
+        use dexter_fleet::bus::ros2::msgs;
+        use dexter_fleet::ros2_client::zenoh::{Context, ContextOptions};
+        use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+        let config = dexter_fleet::bus::zenoh_config(&[], &[agent_endpoint.to_string()]).unwrap();
+        let context = Context::with_options(ContextOptions::new().zenoh_config(config)).unwrap();
+        let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+        let node = context.new_node(NodeName::new("/", "stranger").unwrap(), options).unwrap();
+        let topic = node.create_topic(
+            &Name::parse("/dexter/toy/a/plan").unwrap(),
+            MessageTypeName::new("dexter_msgs", "Plan"),
+            &QosProfile::default(),
+        );
+        let plans = node.create_publisher::<msgs::Plan>(&topic, None).unwrap();
+        let garbage = node.create_publisher::<String>(&topic, None).unwrap();
+        std::thread::sleep(Duration::from_millis(500)); // routes to the agent
+        for seq in [0, 1] {
+            let command = msgs::Command { kind: msgs::MOVE_TO, x: 9.0, y: 9.0, subtask: String::new() };
+            let plan = msgs::Plan {
+                schema: "dexter-fleet/1".into(),
+                run: run.into(),
+                seq,
+                time: 0.0,
+                commands: vec![command],
+            };
+            plans.publish(plan).unwrap();
+        }
+        garbage.publish("oops".into()).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    });
+}
+
+fn exercise(middleware: Middleware, stranger: Stranger) {
+    let garbled = match middleware {
+        Middleware::Zenoh => "not JSON",
+        Middleware::Ros2 { .. } => "deserialization",
+    };
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     // The agent listens too, so a stranger can reach it directly.
@@ -77,12 +140,13 @@ fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
     let stop = Arc::new(AtomicBool::new(false));
     let said = Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
     let agent = {
-        let (stop, endpoint, said, listen) =
-            (stop.clone(), endpoint.clone(), said.clone(), agent_endpoint.clone());
+        let (stop, endpoint, said, listen, middleware) =
+            (stop.clone(), endpoint.clone(), said.clone(), agent_endpoint.clone(), middleware.clone());
         std::thread::spawn(move || {
             let options = AgentOptions {
                 robots: vec!["a".into(), "b".into()],
                 mission: Some("toy".into()),
+                middleware,
                 listen: vec![listen],
                 connect: vec![endpoint],
                 tick: Duration::from_millis(10),
@@ -95,13 +159,14 @@ fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
         })
     };
     let mut joined = Vec::new();
-    let mut fleet = ZenohFleet::start(
+    let mut fleet = FleetLink::start(
         FleetOptions {
             mission: "toy".into(),
             robots: vec!["a".into(), "b".into(), "c".into()],
             pace: 20.0,
             scenario: serde_json::json!({}),
             join_timeout: Duration::from_secs(3),
+            middleware,
             listen: vec![endpoint],
             connect: Vec::new(),
         },
@@ -147,26 +212,13 @@ fn commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
     assert_eq!(failures, ["b"], "b fails once, at 5 s in the agent's world");
     assert_eq!(pose, Some([3.0, 4.0]));
     // Numbered commands out of order, a zero and garbage: dropped with a line, no crash.
-    {
-        use dexter_fleet::zenoh::Wait;
-        let stranger = dexter_fleet::open_session(&[], std::slice::from_ref(&agent_endpoint)).unwrap();
-        let key = dexter_fleet::protocol::commands_key("toy", "a");
-        for seq in [0, 1] {
-            let message = serde_json::json!({
-                "schema": "dexter-fleet/1", "run": fleet.run_id(), "seq": seq, "time": 0.0,
-                "commands": [{"kind": "move_to", "x": 9.0, "y": 9.0}],
-            });
-            stranger.put(&key, message.to_string()).wait().unwrap();
-        }
-        stranger.put(&key, "{oops").wait().unwrap();
-        std::thread::sleep(Duration::from_millis(500));
-    }
+    stranger(fleet.run_id(), &agent_endpoint);
     let o = fleet.step(0.5).unwrap();
     assert!(!o.poses.iter().any(|(r, p)| r == "a" && *p == [9.0, 9.0]), "an old command was carried out");
     let said = said.lock().unwrap().clone();
     assert!(said.iter().any(|l| l.contains("commands 0 came again or out of order")), "{said:?}");
     assert!(said.iter().any(|l| l.contains("commands 1 came again")), "{said:?}");
-    assert!(said.iter().any(|l| l.contains("not JSON")), "{said:?}");
+    assert!(said.iter().any(|l| l.contains(garbled)), "{said:?}");
     let saved = fleet.save().unwrap();
     assert!(fleet.restore(&saved).is_err(), "a fleet cannot be restored");
     stop.store(true, Ordering::SeqCst);

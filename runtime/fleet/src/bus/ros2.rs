@@ -1,0 +1,235 @@
+//! The fleet on ROS 2, without a ROS install: `ros2-client`'s Zenoh
+//! backend, which speaks `rmw_zenoh`'s key expressions, CDR payloads and
+//! liveliness tokens. Topics, for a mission `M` and a robot `R`, each of a
+//! `dexter_msgs` type (`runtime/fleet/dexter_msgs`, a ROS package a robot's
+//! workspace can build):
+//! - `/dexter/run` (`Run`): every planner's announcements; an agent filters
+//!   by mission;
+//! - `/dexter/M/R/plan` (`Plan`): commands to `R`;
+//! - `/dexter/M/R/status` (`Status`): `R`'s reports.
+//!
+//! A robot is alive while its status topic has a publisher in the ROS
+//! graph: the agent creates it once it hears the robot's plans, and drops
+//! it when the robot fails; a process that dies takes it along, as
+//! `rmw_zenoh` drops a dead session's tokens.
+//!
+//! `ros2-client` 0.12 names no REP-2016 hash for types it does not know:
+//! our publishers put a placeholder hash in their keys, and subscribers
+//! take any hash. Two dexter processes meet; a C++ node's status reaches
+//! the planner, but its subscription to a plan topic waits for the real
+//! hash (see the README).
+
+pub mod msgs;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use ros2_client::zenoh::{Context, ContextOptions, Node, Publisher, Subscription};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use super::{Announcer, Bus, Heard};
+use crate::protocol::{Commands, RunAnnouncement, Status};
+
+/// The topic of every run announcement.
+const RUN_TOPIC: &str = "/dexter/run";
+
+pub struct RosBus {
+    /// Kept for the graph: the publishers it has discovered.
+    context: Context,
+    node: Node,
+    /// An agent's announcements, and the mission it keeps to.
+    runs: Option<(Subscription<msgs::Run>, Option<String>)>,
+    /// The planner's commands out, per robot.
+    plans: BTreeMap<String, Publisher<msgs::Plan>>,
+    /// The planner's view of each robot: its status topic, the
+    /// subscription, and whether a publisher was there at the last look.
+    robots: Vec<Watched>,
+    /// An agent's robots: commands in, and the status publisher while the
+    /// robot is alive.
+    served: BTreeMap<(String, String), Served>,
+}
+
+/// A robot an agent serves: its plans heard, its status published while
+/// it is alive.
+struct Served {
+    plans: Subscription<msgs::Plan>,
+    status: Option<Publisher<msgs::Status>>,
+}
+
+struct Watched {
+    robot: String,
+    topic: String,
+    status: Subscription<msgs::Status>,
+    alive: bool,
+}
+
+impl RosBus {
+    pub fn open(domain: u16, listen: &[String], connect: &[String]) -> Result<RosBus, String> {
+        let config = super::zenoh_config(listen, connect)?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain).zenoh_config(config))
+            .map_err(|e| format!("cannot open the ROS 2 context: {e}"))?;
+        let name = format!("dexter_{}", std::process::id());
+        let node_name = NodeName::new("/", &name).map_err(|e| format!("ROS node name `{name}`: {e}"))?;
+        // No rosout, no parameter services: the fleet's messages only.
+        let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+        let node =
+            context.new_node(node_name, options).map_err(|e| format!("cannot create the ROS node: {e}"))?;
+        Ok(RosBus {
+            context,
+            node,
+            runs: None,
+            plans: BTreeMap::new(),
+            robots: Vec::new(),
+            served: BTreeMap::new(),
+        })
+    }
+
+    fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Publisher<M>, String> {
+        self.node
+            .create_publisher(&self.topic(topic, kind)?, None)
+            .map_err(|e| format!("cannot publish on `{topic}`: {e}"))
+    }
+
+    fn subscription<M: DeserializeOwned>(&self, topic: &str, kind: &str) -> Result<Subscription<M>, String> {
+        self.node
+            .create_subscription(&self.topic(topic, kind)?, None)
+            .map_err(|e| format!("cannot subscribe to `{topic}`: {e}"))
+    }
+
+    fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::zenoh::Topic, String> {
+        let name = Name::parse(topic).map_err(|e| format!("`{topic}` cannot name a ROS topic: {e}"))?;
+        Ok(self.node.create_topic(&name, MessageTypeName::new(msgs::PACKAGE, kind), &QosProfile::default()))
+    }
+}
+
+fn robot_topic(mission: &str, robot: &str, leaf: &str) -> String {
+    format!("/dexter/{mission}/{robot}/{leaf}")
+}
+
+/// Every message waiting on `subscription`, read with `read`; what cannot be
+/// read is dropped with the reason.
+fn drain<M: DeserializeOwned>(
+    subscription: &Subscription<M>,
+    topic: &str,
+    into: &mut Vec<Heard>,
+    mut read: impl FnMut(M) -> Option<Heard>,
+) {
+    loop {
+        match subscription.try_take() {
+            Ok(Some((message, _))) => into.extend(read(message)),
+            Ok(None) | Err(ReadError::Closed) => return,
+            Err(e) => into.push(Heard::Dropped { on: topic.to_string(), why: e.to_string() }),
+        }
+    }
+}
+
+impl Bus for RosBus {
+    fn check_name(&self, what: &str, name: &str) -> Result<(), String> {
+        let mut chars = name.chars();
+        let starts_well = chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
+        if starts_well && chars.all(|c| c.is_ascii_alphanumeric() || c == '_') && !name.contains("__") {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} `{name}` cannot be part of a ROS topic name: letters, digits and single `_`s, not \
+                 starting with a digit"
+            ))
+        }
+    }
+
+    fn watch_robots(&mut self, mission: &str, robots: &[String]) -> Result<(), String> {
+        for robot in robots {
+            let topic = robot_topic(mission, robot, "status");
+            let status = self.subscription(&topic, "Status")?;
+            self.robots.push(Watched { robot: robot.clone(), topic, status, alive: false });
+            let plan = self.publisher(&robot_topic(mission, robot, "plan"), "Plan")?;
+            self.plans.insert(robot.clone(), plan);
+        }
+        Ok(())
+    }
+
+    fn announcer(&mut self, _mission: &str) -> Result<Announcer, String> {
+        let runs = Arc::new(self.publisher::<msgs::Run>(RUN_TOPIC, "Run")?);
+        Ok(Arc::new(move |announcement: &RunAnnouncement| {
+            runs.publish(msgs::Run::from_announcement(announcement)).map_err(|e| format!("ROS 2: {e}"))
+        }))
+    }
+
+    fn send_commands(&mut self, _mission: &str, robot: &str, commands: &Commands) -> Result<(), String> {
+        let plan = self.plans.get(robot).ok_or_else(|| format!("no plan topic for {robot}"))?;
+        plan.publish(msgs::Plan::from_commands(commands)).map_err(|e| format!("ROS 2: {e}"))
+    }
+
+    fn watch_runs(&mut self, mission: Option<&str>) -> Result<(), String> {
+        self.runs = Some((self.subscription(RUN_TOPIC, "Run")?, mission.map(str::to_string)));
+        Ok(())
+    }
+
+    fn serve(&mut self, mission: &str, robot: &str) -> Result<(), String> {
+        let id = (mission.to_string(), robot.to_string());
+        if !self.served.contains_key(&id) {
+            let plans = self.subscription(&robot_topic(mission, robot, "plan"), "Plan")?;
+            self.served.insert(id.clone(), Served { plans, status: None });
+        }
+        if self.served[&id].status.is_none() {
+            let status = self.publisher(&robot_topic(mission, robot, "status"), "Status")?;
+            self.served.get_mut(&id).expect("inserted above").status = Some(status);
+        }
+        Ok(())
+    }
+
+    fn withdraw(&mut self, mission: &str, robot: &str) {
+        if let Some(served) = self.served.get_mut(&(mission.to_string(), robot.to_string())) {
+            served.status = None;
+        }
+    }
+
+    fn send_status(&mut self, mission: &str, status: &Status) -> Result<(), String> {
+        let id = (mission.to_string(), status.robot.clone());
+        let Some(Served { status: Some(publisher), .. }) = self.served.get(&id) else {
+            return Err(format!("{} is not served here", status.robot));
+        };
+        publisher.publish(msgs::Status::from_status(status)).map_err(|e| format!("ROS 2: {e}"))
+    }
+
+    fn take(&mut self) -> Vec<Heard> {
+        let mut heard = Vec::new();
+        if let Some((runs, mission)) = &self.runs {
+            drain(runs, RUN_TOPIC, &mut heard, |run| match run.to_announcement() {
+                Ok(a) if mission.as_ref().is_none_or(|m| *m == a.mission) => Some(Heard::Run(a)),
+                Ok(_) => None,
+                Err(why) => Some(Heard::Dropped { on: RUN_TOPIC.into(), why: why.0 }),
+            });
+        }
+        for ((mission, robot), served) in &self.served {
+            let topic = robot_topic(mission, robot, "plan");
+            drain(&served.plans, &topic, &mut heard, |plan| match plan.to_commands() {
+                Ok(commands) => Some(Heard::Commands { robot: robot.clone(), commands }),
+                Err(why) => Some(Heard::Dropped { on: topic.clone(), why: why.0 }),
+            });
+        }
+        // Reports first, then liveliness: a robot that says it failed then
+        // withdraws.
+        for watched in &self.robots {
+            drain(&watched.status, &watched.topic, &mut heard, |status| match status.to_status() {
+                Ok(status) => {
+                    Some(Heard::Status { robot: watched.robot.clone(), on: watched.topic.clone(), status })
+                }
+                Err(why) => Some(Heard::Dropped { on: watched.topic.clone(), why: why.0 }),
+            });
+        }
+        for watched in &mut self.robots {
+            let alive = self.context.publisher_count(&watched.topic) > 0;
+            if alive != watched.alive {
+                watched.alive = alive;
+                heard.push(Heard::Alive { robot: watched.robot.clone(), alive });
+            }
+        }
+        heard
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,190 @@
+//! The `.msg` files are the contract with robots written in C++ or Python:
+//! these tests read them and decode our structs' CDR bytes by them alone,
+//! with a reader of their own, so a field out of order, of the wrong type
+//! or missing fails here and not on a robot.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use byteorder::LittleEndian;
+use serde::Serialize;
+use serde_json::{Value, json};
+
+use super::msgs;
+use crate::protocol::{self, SCHEMA, WireCommand, WireDetection, WireRefusal, WireState, WireSubtask};
+
+/// Each message of the package: its fields' types and names, in order.
+fn package() -> BTreeMap<String, Vec<(String, String)>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("dexter_msgs/msg");
+    let mut types = BTreeMap::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_str().unwrap().to_string();
+        let mut fields = Vec::new();
+        for line in std::fs::read_to_string(&path).unwrap().lines() {
+            let line = line.split('#').next().unwrap().trim();
+            if line.is_empty() || line.contains('=') {
+                continue; // a comment or a constant
+            }
+            let mut words = line.split_whitespace();
+            let (kind, field) = (words.next().unwrap(), words.next().unwrap());
+            assert!(words.next().is_none(), "{name}: `{line}` has a default value");
+            fields.push((kind.to_string(), field.to_string()));
+        }
+        types.insert(name, fields);
+    }
+    types
+}
+
+/// Plain little-endian CDR, read by the `.msg` description.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, size: usize, align: usize) -> &[u8] {
+        self.at = self.at.next_multiple_of(align);
+        let slice = &self.bytes[self.at..self.at + size];
+        self.at += size;
+        slice
+    }
+
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take(4, 4).try_into().unwrap())
+    }
+
+    fn value(&mut self, kind: &str, types: &BTreeMap<String, Vec<(String, String)>>) -> Value {
+        if let Some(element) = kind.strip_suffix("[]") {
+            let n = self.u32();
+            return Value::Array((0..n).map(|_| self.value(element, types)).collect());
+        }
+        match kind {
+            "bool" => json!(self.take(1, 1)[0] != 0),
+            "uint8" => json!(self.take(1, 1)[0]),
+            "uint64" => json!(u64::from_le_bytes(self.take(8, 8).try_into().unwrap())),
+            "float64" => json!(f64::from_le_bytes(self.take(8, 8).try_into().unwrap())),
+            "string" => {
+                let n = self.u32() as usize;
+                let bytes = self.take(n, 1);
+                assert_eq!(bytes.last(), Some(&0), "a CDR string ends in NUL");
+                json!(std::str::from_utf8(&bytes[..n - 1]).unwrap())
+            }
+            message => {
+                let fields =
+                    types.get(message).unwrap_or_else(|| panic!("no type `{message}` in dexter_msgs"));
+                let mut object = serde_json::Map::new();
+                for (kind, name) in fields {
+                    object.insert(name.clone(), self.value(kind, types));
+                }
+                Value::Object(object)
+            }
+        }
+    }
+}
+
+/// `message` encoded as ros2-client encodes it, read back by `kind`'s file.
+fn read_back<M: Serialize>(message: &M, kind: &str) {
+    let types = package();
+    let bytes = cdr_encoding::to_vec::<M, LittleEndian>(message).unwrap();
+    let mut reader = Reader { bytes: &bytes, at: 0 };
+    let read = reader.value(kind, &types);
+    assert_eq!(reader.at, bytes.len(), "{kind}: bytes left over");
+    assert_eq!(read, serde_json::to_value(message).unwrap(), "{kind} read by its .msg file");
+}
+
+fn sample_status() -> protocol::Status {
+    protocol::Status {
+        schema: SCHEMA.into(),
+        run: "r1".into(),
+        robot: "uav_1".into(),
+        agent: "a7".into(),
+        time: 12.5,
+        pose: Some([3.25, -1.5]),
+        subtasks: vec![
+            WireSubtask { name: "fly:s1".into(), state: WireState::Running, delay: 2.0 },
+            WireSubtask { name: "fly:s0".into(), state: WireState::Failed, delay: 0.0 },
+        ],
+        detections: vec![WireDetection {
+            kind: "fire".into(),
+            id: "fire_3".into(),
+            position: [10.0, 20.5],
+            attributes: [("severity".to_string(), json!(2))].into(),
+            by: "uav_1".into(),
+        }],
+        failed: true,
+        refused: vec![WireRefusal {
+            command: WireCommand::Start { subtask: "swim".into() },
+            why: "no".into(),
+        }],
+    }
+}
+
+#[test]
+fn every_message_reads_back_by_its_msg_file() {
+    let commands = protocol::Commands {
+        schema: SCHEMA.into(),
+        run: "r1".into(),
+        seq: 7,
+        time: 3.5,
+        commands: vec![
+            WireCommand::MoveTo { x: 1.5, y: -2.0 },
+            WireCommand::Start { subtask: "extinguish:s3".into() },
+            WireCommand::Stop,
+        ],
+    };
+    read_back(&msgs::Plan::from_commands(&commands), "Plan");
+    read_back(&msgs::Status::from_status(&sample_status()), "Status");
+    let announcement = protocol::RunAnnouncement {
+        schema: SCHEMA.into(),
+        run: "r1".into(),
+        mission: "industrial_emergency".into(),
+        robots: vec!["uav_1".into(), "ugv_2".into()],
+        pace: 25.0,
+        started_ms: Some(1_766_000_000_000),
+        scenario: json!({"schema": "dexter-scenario/1", "seed": 4}),
+        ended: false,
+    };
+    read_back(&msgs::Run::from_announcement(&announcement), "Run");
+    // Every file is used by a message.
+    let used = ["Command", "Detection", "Plan", "Refusal", "Run", "Status", "SubtaskState"];
+    assert_eq!(package().keys().collect::<Vec<_>>(), used);
+}
+
+#[test]
+fn messages_survive_the_translation_and_bad_ones_say_why() {
+    let status = sample_status();
+    assert_eq!(msgs::Status::from_status(&status).to_status(), Ok(status.clone()));
+    let before = protocol::Status { pose: None, failed: false, ..status };
+    assert_eq!(msgs::Status::from_status(&before).to_status(), Ok(before.clone()));
+
+    let mut old = msgs::Status::from_status(&before);
+    old.schema = "dexter-fleet/0".into();
+    assert!(old.to_status().unwrap_err().0.contains("dexter-fleet/0"));
+    let mut odd = msgs::Status::from_status(&before);
+    odd.subtasks[0].state = 9;
+    assert!(odd.to_status().unwrap_err().0.contains("subtask state 9"));
+    let mut plan = msgs::Plan {
+        schema: SCHEMA.into(),
+        run: "r".into(),
+        seq: 1,
+        time: 0.0,
+        commands: vec![msgs::Command { kind: 5, x: 0.0, y: 0.0, subtask: String::new() }],
+    };
+    assert!(plan.to_commands().unwrap_err().0.contains("command kind 5"));
+    plan.commands[0].kind = msgs::STOP;
+    assert_eq!(plan.to_commands().unwrap().commands, [WireCommand::Stop]);
+    let mut run = msgs::Run {
+        schema: SCHEMA.into(),
+        run: "r".into(),
+        mission: "m".into(),
+        robots: vec![],
+        pace: 1.0,
+        started_ms: 0,
+        scenario_json: "{".into(),
+        ended: false,
+    };
+    assert!(run.to_announcement().unwrap_err().0.contains("scenario_json"));
+    run.scenario_json = "{}".into();
+    assert_eq!(run.to_announcement().unwrap().started_ms, None, "0 is not started");
+}
