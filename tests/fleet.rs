@@ -177,6 +177,31 @@ fn failure_time(log: &[Value], robot: &str) -> Option<f64> {
     })
 }
 
+/// Kills the last agent with SIGKILL once the run reaches 40 s: no
+/// goodbye, the planner learns of it from the robots' liveliness. The
+/// simulated time of the kill.
+fn kill_last_agent(agents: &mut Agents, log: &Path) -> f64 {
+    wait_until(log, 40.0);
+    let at_kill = entries(log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
+    let last = agents.0.last_mut().unwrap();
+    last.kill().unwrap();
+    last.wait().unwrap();
+    at_kill
+}
+
+/// The killed agent's robots were lost within 30 s of the kill, did
+/// nothing after, and the log says why.
+fn assert_lost_with_their_agent(log: &[Value], at_kill: f64) {
+    let lost = failure_time(log, "suppression_uav_2").expect("the killed agent's robot fails");
+    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
+    for robot in AGENTS[2] {
+        assert!(started_on(log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
+    }
+    let world: Vec<&str> =
+        log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
+    assert!(world.iter().any(|m| m.contains("suppression_uav_2's agent is gone")), "{world:?}");
+}
+
 /// Processes killed when the test ends, passed or not.
 struct Agents(Vec<Child>);
 
@@ -247,28 +272,16 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     let run = &mut planners.0[0];
     let mut agents = all_agents(&dir, port, "zenoh");
     let log = dir.join("planner.jsonl");
-    wait_until(&log, 40.0);
-    let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
-    // SIGKILL: no goodbye; the planner learns of it from the liveliness tokens.
-    agents.0[2].kill().unwrap();
-    agents.0[2].wait().unwrap();
+    let at_kill = kill_last_agent(&mut agents, &log);
     let status = finish(run, Duration::from_secs(150), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
     let metrics = metrics(&dir, "planner");
     assert_eq!(metrics["success"], true, "{metrics:#}");
-    let log = entries(&log);
-    let lost = failure_time(&log, "suppression_uav_2").expect("the killed agent's robot fails");
-    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
+    assert_lost_with_their_agent(&entries(&log), at_kill);
     let failed: Vec<&str> =
         metrics["robots_failed"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
     assert!(failed.contains(&"suppression_uav_2") && failed.contains(&"firefighting_ugv_2"), "{failed:?}");
-    for robot in AGENTS[2] {
-        assert!(started_on(&log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
-    }
-    let world: Vec<&str> =
-        log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
-    assert!(world.iter().any(|m| m.contains("suppression_uav_2's agent is gone")), "{world:?}");
 }
 
 #[test]
@@ -342,10 +355,7 @@ fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() 
     };
     old.publish(status).unwrap();
     drop((garbage, old, node, context));
-    wait_until(&log, 40.0);
-    let at_kill = entries(&log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
-    agents.0[2].kill().unwrap();
-    agents.0[2].wait().unwrap();
+    let at_kill = kill_last_agent(&mut agents, &log);
     let status = finish(run, Duration::from_secs(150), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
@@ -359,15 +369,10 @@ fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() 
     }
     // The old-schema report said transport_ugv_2 failed: it was not heard.
     assert_eq!(failure_time(&log, "transport_ugv_2"), None);
-    let lost = failure_time(&log, "suppression_uav_2").expect("the killed agent's robot fails");
-    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
-    for robot in AGENTS[2] {
-        assert!(started_on(&log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
-    }
+    assert_lost_with_their_agent(&log, at_kill);
     let world: Vec<&str> =
         log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
     let topic = "/dexter/industrial_emergency/transport_ugv_1/status";
     assert!(world.iter().any(|m| m.contains(topic) && m.contains("deserialization")), "{world:?}");
     assert!(world.iter().any(|m| m.contains("schema `dexter-fleet/0`")), "{world:?}");
-    assert!(world.iter().any(|m| m.contains("suppression_uav_2's agent is gone")), "{world:?}");
 }
