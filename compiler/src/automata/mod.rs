@@ -298,7 +298,11 @@ impl Tgba {
             whole = whole.product(&part, ltl, max_states)?;
             composed = true;
         }
-        Ok(if composed { whole.trim().reduce().simulate() } else { whole })
+        // The parts share no proposition and each is trimmed and reduced, so
+        // their product is too (any two runs of the parts make a run of the
+        // product; bisimilar pairs are pairs of bisimilar states): only
+        // simulation, across the parts, may still merge states.
+        Ok(if composed { whole.simulate() } else { whole })
     }
 
     /// The tableau translation of `initial`, in negation normal form.

@@ -43,6 +43,11 @@ impl Tgba {
         for (i, edge) in self.edges.iter().enumerate() {
             by_source_ids[edge.from].push(i);
         }
+        // In (label, marks) order, so a signature comes out sorted but for
+        // runs of edges that differ only in their target, usually none.
+        for edges in &mut by_source_ids {
+            edges.sort_unstable_by_key(|&i| (label_of[i], self.edges[i].acceptance));
+        }
         let mut class = vec![0usize; n];
         let mut classes = 1;
         let mut signature: Signature = (0, Vec::new());
@@ -59,7 +64,9 @@ impl Tgba {
                         .iter()
                         .map(|&i| (label_of[i], self.edges[i].acceptance, class[self.edges[i].to])),
                 );
-                signature.1.sort_unstable();
+                if !signature.1.is_sorted() {
+                    signature.1.sort_unstable();
+                }
                 signature.1.dedup();
                 next[state] = match ids.get(&signature) {
                     Some(&id) => id,
