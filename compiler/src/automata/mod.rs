@@ -295,7 +295,13 @@ impl Tgba {
         let mut composed = false;
         for part in parts {
             let part = Self::tableau(ltl, part, max_states)?;
-            whole = whole.product(&part, ltl, max_states)?;
+            whole = match whole.product(&part, ltl, max_states) {
+                Ok(product) => product,
+                // The bound counts every pair of edges; the joint tableau
+                // builds only the reachable ones.
+                Err(TranslationError::TooManyEdges(_)) => return Self::tableau(ltl, initial, max_states),
+                Err(error) => return Err(error),
+            };
             composed = true;
         }
         // The parts share no proposition and each is trimmed and reduced, so

@@ -133,7 +133,8 @@ impl Tgba {
                             pairs.len() - 1
                         }
                     };
-                    let acceptance = a.acceptance | b.acceptance << self.acceptance_sets;
+                    let shifted = b.acceptance.checked_shl(self.acceptance_sets as u32).unwrap_or(0);
+                    let acceptance = a.acceptance | shifted;
                     edges.push(Edge { from: at, label, to, acceptance });
                 }
             }

@@ -196,16 +196,22 @@ impl FleetLink {
         &self.run
     }
 
-    /// What came since the last step, in order: a robot that says it
-    /// failed then withdraws, which is no news.
+    /// What came since the last step: reports in order, then liveliness (a
+    /// robot that says it failed then withdraws, which is no news).
     fn drain(&mut self, into: &mut Observations, poses: &mut BTreeMap<String, [f64; 2]>) {
+        // Reports before liveliness: a token's withdrawal travels ahead of
+        // data, so a robot's last report may come after it in the queue.
+        let mut liveliness = Vec::new();
         for heard in self.bus.take() {
             match heard {
                 Heard::Status { robot, on, status } => self.absorb(&robot, &on, status, into, poses),
-                Heard::Alive { robot, alive } => self.alive(robot, alive),
+                Heard::Alive { robot, alive } => liveliness.push((robot, alive)),
                 Heard::Dropped { on, why } => self.note(&on, format!("dropped a message on `{on}`: {why}")),
                 Heard::Run(_) | Heard::Commands { .. } => {}
             }
+        }
+        for (robot, alive) in liveliness {
+            self.alive(robot, alive);
         }
     }
 

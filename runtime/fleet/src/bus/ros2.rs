@@ -22,7 +22,10 @@
 pub mod msgs;
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use ros2_client::zenoh::{Context, ContextOptions, Node, Publisher, Subscription};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError};
@@ -39,29 +42,32 @@ pub struct RosBus {
     /// Kept for the graph: the publishers it has discovered.
     context: Context,
     node: Node,
-    /// An agent's announcements, and the mission it keeps to.
-    runs: Option<(Subscription<msgs::Run>, Option<String>)>,
+    /// The subscriptions, read by a thread of their own.
+    readers: Arc<Mutex<Vec<Reader>>>,
+    heard: Receiver<Heard>,
+    reading: Arc<AtomicBool>,
     /// The planner's commands out, per robot.
     plans: BTreeMap<String, Publisher<msgs::Plan>>,
-    /// The planner's view of each robot: its status topic, the
-    /// subscription, and whether a publisher was there at the last look.
+    /// The planner's view of each robot's liveliness: its status topic, and
+    /// whether a publisher was there at the last look.
     robots: Vec<Watched>,
-    /// An agent's robots: commands in, and the status publisher while the
-    /// robot is alive.
-    served: BTreeMap<(String, String), Served>,
+    /// An agent's robots: whether each is heard, and its status publisher
+    /// while it is alive.
+    served: BTreeMap<(String, String), Option<Publisher<msgs::Status>>>,
 }
 
-/// A robot an agent serves: its plans heard, its status published while
-/// it is alive.
-struct Served {
-    plans: Subscription<msgs::Plan>,
-    status: Option<Publisher<msgs::Status>>,
-}
+/// Reads what waits on one subscription into the queue. A subscription's
+/// own buffer is bounded, and a full one stalls the whole Zenoh session
+/// (keep-alives too): so a thread empties them all the time, whatever
+/// the event loop is busy with, into an unbounded queue.
+type Reader = Box<dyn FnMut(&mut Vec<Heard>) + Send>;
+
+/// How often the reading thread looks.
+const READ_EVERY: Duration = Duration::from_millis(2);
 
 struct Watched {
     robot: String,
     topic: String,
-    status: Subscription<msgs::Status>,
     alive: bool,
 }
 
@@ -76,14 +82,45 @@ impl RosBus {
         let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
         let node =
             context.new_node(node_name, options).map_err(|e| format!("cannot create the ROS node: {e}"))?;
+        let readers: Arc<Mutex<Vec<Reader>>> = Arc::new(Mutex::new(Vec::new()));
+        let reading = Arc::new(AtomicBool::new(true));
+        let (heard_in, heard) = mpsc::channel();
+        {
+            let (readers, reading) = (readers.clone(), reading.clone());
+            std::thread::spawn(move || {
+                while reading.load(Ordering::SeqCst) {
+                    let mut batch = Vec::new();
+                    for read in readers.lock().unwrap_or_else(|p| p.into_inner()).iter_mut() {
+                        read(&mut batch);
+                    }
+                    for heard in batch {
+                        let _ = heard_in.send(heard);
+                    }
+                    std::thread::sleep(READ_EVERY);
+                }
+            });
+        }
         Ok(RosBus {
             context,
             node,
-            runs: None,
+            readers,
+            heard,
+            reading,
             plans: BTreeMap::new(),
             robots: Vec::new(),
             served: BTreeMap::new(),
         })
+    }
+
+    /// Reads `subscription` from now on, each message through `read`.
+    fn read<M: DeserializeOwned + 'static>(
+        &self,
+        subscription: Subscription<M>,
+        topic: String,
+        mut read: impl FnMut(M) -> Option<Heard> + Send + 'static,
+    ) {
+        let reader: Reader = Box::new(move |into| drain(&subscription, &topic, into, &mut read));
+        self.readers.lock().unwrap_or_else(|p| p.into_inner()).push(reader);
     }
 
     fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Publisher<M>, String> {
@@ -114,7 +151,7 @@ fn drain<M: DeserializeOwned>(
     subscription: &Subscription<M>,
     topic: &str,
     into: &mut Vec<Heard>,
-    mut read: impl FnMut(M) -> Option<Heard>,
+    read: &mut impl FnMut(M) -> Option<Heard>,
 ) {
     loop {
         match subscription.try_take() {
@@ -142,8 +179,13 @@ impl Bus for RosBus {
     fn watch_robots(&mut self, mission: &str, robots: &[String]) -> Result<(), String> {
         for robot in robots {
             let topic = robot_topic(mission, robot, "status");
-            let status = self.subscription(&topic, "Status")?;
-            self.robots.push(Watched { robot: robot.clone(), topic, status, alive: false });
+            let status = self.subscription::<msgs::Status>(&topic, "Status")?;
+            let (name, on) = (robot.clone(), topic.clone());
+            self.read(status, topic.clone(), move |status| match status.to_status() {
+                Ok(status) => Some(Heard::Status { robot: name.clone(), on: on.clone(), status }),
+                Err(why) => Some(Heard::Dropped { on: on.clone(), why: why.0 }),
+            });
+            self.robots.push(Watched { robot: robot.clone(), topic, alive: false });
             let plan = self.publisher(&robot_topic(mission, robot, "plan"), "Plan")?;
             self.plans.insert(robot.clone(), plan);
         }
@@ -163,63 +205,53 @@ impl Bus for RosBus {
     }
 
     fn watch_runs(&mut self, mission: Option<&str>) -> Result<(), String> {
-        self.runs = Some((self.subscription(RUN_TOPIC, "Run")?, mission.map(str::to_string)));
+        let runs = self.subscription::<msgs::Run>(RUN_TOPIC, "Run")?;
+        let mission = mission.map(str::to_string);
+        self.read(runs, RUN_TOPIC.into(), move |run| match run.to_announcement() {
+            Ok(a) if mission.as_ref().is_none_or(|m| *m == a.mission) => Some(Heard::Run(a)),
+            Ok(_) => None,
+            Err(why) => Some(Heard::Dropped { on: RUN_TOPIC.into(), why: why.0 }),
+        });
         Ok(())
     }
 
     fn serve(&mut self, mission: &str, robot: &str) -> Result<(), String> {
         let id = (mission.to_string(), robot.to_string());
         if !self.served.contains_key(&id) {
-            let plans = self.subscription(&robot_topic(mission, robot, "plan"), "Plan")?;
-            self.served.insert(id.clone(), Served { plans, status: None });
+            let topic = robot_topic(mission, robot, "plan");
+            let plans = self.subscription::<msgs::Plan>(&topic, "Plan")?;
+            let (name, on) = (robot.to_string(), topic.clone());
+            self.read(plans, topic, move |plan| match plan.to_commands() {
+                Ok(commands) => Some(Heard::Commands { robot: name.clone(), commands }),
+                Err(why) => Some(Heard::Dropped { on: on.clone(), why: why.0 }),
+            });
+            self.served.insert(id.clone(), None);
         }
-        if self.served[&id].status.is_none() {
+        if self.served[&id].is_none() {
             let status = self.publisher(&robot_topic(mission, robot, "status"), "Status")?;
-            self.served.get_mut(&id).expect("inserted above").status = Some(status);
+            self.served.insert(id, Some(status));
         }
         Ok(())
     }
 
     fn withdraw(&mut self, mission: &str, robot: &str) {
-        if let Some(served) = self.served.get_mut(&(mission.to_string(), robot.to_string())) {
-            served.status = None;
+        if let Some(status) = self.served.get_mut(&(mission.to_string(), robot.to_string())) {
+            *status = None;
         }
     }
 
     fn send_status(&mut self, mission: &str, status: &Status) -> Result<(), String> {
         let id = (mission.to_string(), status.robot.clone());
-        let Some(Served { status: Some(publisher), .. }) = self.served.get(&id) else {
+        let Some(Some(publisher)) = self.served.get(&id) else {
             return Err(format!("{} is not served here", status.robot));
         };
         publisher.publish(msgs::Status::from_status(status)).map_err(|e| format!("ROS 2: {e}"))
     }
 
     fn take(&mut self) -> Vec<Heard> {
-        let mut heard = Vec::new();
-        if let Some((runs, mission)) = &self.runs {
-            drain(runs, RUN_TOPIC, &mut heard, |run| match run.to_announcement() {
-                Ok(a) if mission.as_ref().is_none_or(|m| *m == a.mission) => Some(Heard::Run(a)),
-                Ok(_) => None,
-                Err(why) => Some(Heard::Dropped { on: RUN_TOPIC.into(), why: why.0 }),
-            });
-        }
-        for ((mission, robot), served) in &self.served {
-            let topic = robot_topic(mission, robot, "plan");
-            drain(&served.plans, &topic, &mut heard, |plan| match plan.to_commands() {
-                Ok(commands) => Some(Heard::Commands { robot: robot.clone(), commands }),
-                Err(why) => Some(Heard::Dropped { on: topic.clone(), why: why.0 }),
-            });
-        }
         // Reports first, then liveliness: a robot that says it failed then
         // withdraws.
-        for watched in &self.robots {
-            drain(&watched.status, &watched.topic, &mut heard, |status| match status.to_status() {
-                Ok(status) => {
-                    Some(Heard::Status { robot: watched.robot.clone(), on: watched.topic.clone(), status })
-                }
-                Err(why) => Some(Heard::Dropped { on: watched.topic.clone(), why: why.0 }),
-            });
-        }
+        let mut heard: Vec<Heard> = self.heard.try_iter().collect();
         for watched in &mut self.robots {
             let alive = self.context.publisher_count(&watched.topic) > 0;
             if alive != watched.alive {
@@ -228,6 +260,12 @@ impl Bus for RosBus {
             }
         }
         heard
+    }
+}
+
+impl Drop for RosBus {
+    fn drop(&mut self) {
+        self.reading.store(false, Ordering::SeqCst);
     }
 }
 
