@@ -14,7 +14,7 @@ use std::sync::Arc;
 
 use rustc_hash::FxHashMap as HashMap;
 
-use super::{Edge, Label, MAX_ACCEPTANCE_SETS, Tgba, TranslationError};
+use super::{Edge, Label, MAX_ACCEPTANCE_SETS, Tgba, TranslationError, merge};
 use crate::ltl::{Formula, Ltl, Node};
 
 /// The most edges a product may have: it is refused, before any work, when
@@ -72,12 +72,6 @@ pub fn independent_parts(ltl: &mut Ltl, f: Formula) -> Vec<Formula> {
 
 /// The conjunction of two labels, or `None` when they clash.
 fn conjoin(a: &Label, b: &Label) -> Option<Label> {
-    let merge = |x: &[u32], y: &[u32]| {
-        let mut out: Vec<u32> = x.iter().chain(y).copied().collect();
-        out.sort_unstable();
-        out.dedup();
-        out
-    };
     let label =
         Label { positive: merge(&a.positive, &b.positive), negative: merge(&a.negative, &b.negative) };
     let clash = label.positive.iter().any(|p| label.negative.binary_search(p).is_ok());
