@@ -108,6 +108,11 @@ enum Command {
         /// Report progress on stderr even when it is not a terminal.
         #[arg(long)]
         progress: bool,
+        /// The search: `hybrid` (priority rules, large-neighbourhood search and branch-and-bound
+        /// over placements) or `milp` (the paper's: branch-and-bound over strategies with an
+        /// assignment-and-timing MILP at each node; for small instances).
+        #[arg(long, value_enum, default_value = "hybrid")]
+        method: SearchMethod,
     },
     /// Check a solution against its instance; prints the makespan.
     Validate {
@@ -305,6 +310,13 @@ enum FleetKind {
     Ros2,
 }
 
+/// How `dexterc schedule` searches.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SearchMethod {
+    Hybrid,
+    Milp,
+}
+
 /// What carries a robot agent's messages.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum LinkKind {
@@ -456,13 +468,17 @@ fn main() -> ExitCode {
         Command::Robot { ids, mission, connect, listen, link, sim } => {
             robot(&ids, mission.as_deref(), &connect, &listen, link == LinkKind::Ros2, &sim)
         }
-        Command::Schedule { instance, time_limit, seed, out, progress } => {
+        Command::Schedule { instance, time_limit, seed, out, progress, method } => {
             schedule::schedule(&schedule::ScheduleArgs {
                 instance: &instance,
                 time_limit,
                 seed,
                 out: out.as_deref(),
                 progress,
+                method: match method {
+                    SearchMethod::Hybrid => dexter_runtime::schedule::Method::Hybrid,
+                    SearchMethod::Milp => dexter_runtime::schedule::Method::StrategyMilp,
+                },
             })
         }
         Command::Validate { instance, solution } => schedule::validate(&instance, &solution),

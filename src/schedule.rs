@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use dexter_runtime::schedule::problem::{Instance, Problem};
 use dexter_runtime::schedule::validate::validate as check_solution;
-use dexter_runtime::schedule::{Options, SolutionFile, solve};
+use dexter_runtime::schedule::{Method, Options, SolutionFile, solve};
 
 /// What `dexterc schedule` was asked.
 pub struct ScheduleArgs<'a> {
@@ -18,6 +18,7 @@ pub struct ScheduleArgs<'a> {
     pub seed: u64,
     pub out: Option<&'a Path>,
     pub progress: bool,
+    pub method: Method,
 }
 
 fn read(path: &Path) -> Result<String, ExitCode> {
@@ -66,6 +67,7 @@ pub fn schedule(args: &ScheduleArgs) -> ExitCode {
     let options = Options {
         time_limit: Duration::from_secs_f64(args.time_limit),
         seed: args.seed,
+        method: args.method,
         ..Options::default()
     };
     let show = args.progress || std::io::stderr().is_terminal();

@@ -65,6 +65,18 @@ fn schedule_then_validate_a_tiny_instance() {
     assert!(progress.lines().count() > 1 && progress.contains("bound"), "{progress}");
     let stdout: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(stdout["makespan"], document["makespan"]);
+
+    // The paper's method gives the same optimum, and the validator agrees.
+    let paper = dir.join("milp.json");
+    let run = dexterc(&["schedule", &instance, "--method", "milp", "--out", paper.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+    let milp: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&paper).unwrap()).unwrap();
+    assert_eq!(milp["status"], "OPTIMAL");
+    assert!((milp["makespan"].as_f64().unwrap() - makespan).abs() < 1e-6, "{milp}");
+    let check = dexterc(&["validate", &instance, paper.to_str().unwrap()]);
+    assert_eq!(check.status.code(), Some(0), "{}", String::from_utf8_lossy(&check.stderr));
+    let wrong = dexterc(&["schedule", &instance, "--method", "simplex"]);
+    assert_eq!(wrong.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

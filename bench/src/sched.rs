@@ -5,7 +5,10 @@
 //! new ids) and the changed instance is solved cold and warm (from the first
 //! plan, stopping when it matches the cold makespan): their times and ratio.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [FILTER]`
+//! `--method milp` runs the paper's strategy search with a MILP per node
+//! instead (cold solves only); `--tiny` takes the instances of `tiny/`.
+//!
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [FILTER]`
 
 mod files;
 
@@ -14,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use dexter_runtime::schedule::problem::{Instance, Problem};
-use dexter_runtime::schedule::{Options, solve};
+use dexter_runtime::schedule::{Method, Options, solve};
 
 fn best_known(dir: &Path) -> BTreeMap<String, (f64, f64, String)> {
     let mut out = BTreeMap::new();
@@ -51,19 +54,33 @@ fn main() {
     let mut seed = 0;
     let mut filter = String::new();
     let mut cold_only = false;
+    let mut method = Method::Hybrid;
+    let mut set = "instances";
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--time-limit" => time_limit = args.next().and_then(|s| s.parse().ok()).unwrap_or(time_limit),
             "--seed" => seed = args.next().and_then(|s| s.parse().ok()).unwrap_or(seed),
             "--cold-only" => cold_only = true,
+            "--method" => match args.next().as_deref() {
+                Some("milp") => {
+                    method = Method::StrategyMilp;
+                    cold_only = true;
+                }
+                Some("hybrid") => method = Method::Hybrid,
+                other => {
+                    eprintln!("--method takes hybrid or milp, not {other:?}");
+                    std::process::exit(2);
+                }
+            },
+            "--tiny" => set = "tiny",
             _ => filter = arg,
         }
     }
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = root.join("../shared/bench/sched");
     let known = best_known(&dir);
-    let files: Vec<PathBuf> = files::with_extension(&dir.join("instances"), "json")
+    let files: Vec<PathBuf> = files::with_extension(&dir.join(set), "json")
         .into_iter()
         .filter(|p| p.to_string_lossy().contains(&filter))
         .collect();
@@ -84,7 +101,8 @@ fn main() {
         "time_s",
         "ratio"
     );
-    let options = Options { time_limit: Duration::from_secs_f64(time_limit), seed, ..Options::default() };
+    let options =
+        Options { time_limit: Duration::from_secs_f64(time_limit), seed, method, ..Options::default() };
     for path in files {
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let text = std::fs::read_to_string(&path).expect("readable instance");
@@ -112,7 +130,13 @@ fn main() {
         if verbose {
             eprintln!("  {} nodes, {} moves in {:.3} s", cold.nodes, cold.moves, cold.elapsed.as_secs_f64());
         }
-        let (best, _, proven) = known.get(&name).cloned().unwrap_or((f64::NAN, f64::NAN, "?".into()));
+        // The tiny instances carry their brute-force optimum instead.
+        let exhaustive = problem.instance.meta.as_ref().and_then(|m| m["brute_force_optimum"].as_f64());
+        let (best, _, proven) = known
+            .get(&name)
+            .cloned()
+            .or(exhaustive.map(|m| (m, m, "yes".into())))
+            .unwrap_or((f64::NAN, f64::NAN, "?".into()));
         let columns = format!(
             "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4}",
             name,

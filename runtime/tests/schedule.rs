@@ -15,7 +15,7 @@ use dexter_runtime::schedule::problem::{
 };
 use dexter_runtime::schedule::solution::RobotSchedule;
 use dexter_runtime::schedule::validate::{ViolationKind, validate};
-use dexter_runtime::schedule::{Fixed, Options, Outcome, Problem, SolutionFile, Status, solve};
+use dexter_runtime::schedule::{Fixed, Method, Options, Outcome, Problem, SolutionFile, Status, solve};
 use proptest::prelude::*;
 
 fn bench_dir() -> PathBuf {
@@ -77,6 +77,25 @@ fn tiny_instances_reach_the_brute_force_optimum_and_prove_it() {
         assert_eq!(outcome.status, Status::Optimal, "{name}");
         assert!(outcome.bound <= optimum + 1e-6, "{name}: bound {} above {optimum}", outcome.bound);
         assert_valid(&problem, &file);
+    }
+}
+
+/// The paper's method (strategy branch-and-bound, a MILP per node) reaches
+/// the same optima on its own, and proves them.
+#[test]
+fn the_strategy_milp_reaches_the_brute_force_optimum_and_proves_it() {
+    for (name, problem, optimum) in tiny_instances() {
+        let options = Options { method: Method::StrategyMilp, ..options(60.0) };
+        let outcome = solve(&problem, &options, |_| {}).expect("solvable");
+        assert!(
+            (outcome.plan.makespan - optimum).abs() < 1e-6,
+            "{name}: {} vs {optimum}",
+            outcome.plan.makespan
+        );
+        assert_eq!(outcome.status, Status::Optimal, "{name}");
+        assert!(outcome.bound <= optimum + 1e-6, "{name}: bound {} above {optimum}", outcome.bound);
+        assert!(outcome.plan.makespan <= outcome.greedy_makespan + 1e-9, "{name}");
+        assert_valid(&problem, &outcome.solution_file(&problem));
     }
 }
 
@@ -467,21 +486,35 @@ fn fixed_subtasks_stay_and_a_warm_replan_is_no_worse() {
     assert!(!fixed.is_empty());
     let replan = problem.clone().with_fixed(fixed.clone(), now).unwrap();
     let warm = Options { warm_start: Some((problem.clone(), first.plan.clone())), ..options(2.0) };
-    let outcome = solve(&replan, &warm, |_| {}).unwrap();
-    for f in &fixed {
-        assert!(
-            outcome.plan.robots[f.robot].iter().any(|&(j, s)| j == f.subtask && (s - f.start).abs() < 1e-9)
-        );
-    }
-    for list in &outcome.plan.robots {
-        for &(j, s) in list {
-            assert!(fixed.iter().any(|f| f.subtask == j) || s >= now - 1e-9, "new work starts before now");
+    let milp = Options { method: Method::StrategyMilp, ..options(5.0) };
+    for (options, method) in [(warm, "warm hybrid"), (milp, "strategy milp")] {
+        let outcome = solve(&replan, &options, |_| {}).unwrap();
+        for f in &fixed {
+            assert!(
+                outcome.plan.robots[f.robot]
+                    .iter()
+                    .any(|&(j, s)| j == f.subtask && (s - f.start).abs() < 1e-9),
+                "{method}"
+            );
         }
+        for list in &outcome.plan.robots {
+            for &(j, s) in list {
+                assert!(
+                    fixed.iter().any(|f| f.subtask == j) || s >= now - 1e-9,
+                    "{method}: new work before now"
+                );
+            }
+        }
+        // Nothing changed, so the old plan is still optimal: the warm
+        // start keeps it; no plan is better.
+        assert!(outcome.plan.makespan >= first.plan.makespan - 1e-6, "{method}");
+        if method == "warm hybrid" {
+            assert!((outcome.plan.makespan - first.plan.makespan).abs() < 1e-6);
+        }
+        assert!(outcome.bound <= first.plan.makespan + 1e-6, "{method}: bound {}", outcome.bound);
+        let file = SolutionFile::new(&replan, &outcome.plan, outcome.bound, outcome.status, 0.0);
+        assert_valid(&replan, &file);
     }
-    // Nothing changed, so the old plan is still optimal.
-    assert!((outcome.plan.makespan - first.plan.makespan).abs() < 1e-6);
-    let file = SolutionFile::new(&replan, &outcome.plan, outcome.bound, outcome.status, 0.0);
-    assert_valid(&replan, &file);
     // Inconsistent fixed parts are errors.
     assert!(problem.clone().with_fixed(vec![Fixed { subtask: 0, robot: 99, start: 0.0 }], 1.0).is_err());
     assert!(problem.clone().with_fixed(fixed, -1.0).is_err());

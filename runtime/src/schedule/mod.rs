@@ -8,13 +8,15 @@ pub mod bound;
 pub mod greedy;
 pub mod local;
 pub mod lp;
+pub mod milp;
 pub mod partial;
 pub mod problem;
 pub mod search;
 pub mod solution;
+pub mod timing;
 pub mod travel;
 pub mod validate;
 
 pub use problem::{Fixed, Instance, InstanceError, Problem};
-pub use search::{Options, Outcome, Progress, solve};
+pub use search::{Method, Options, Outcome, Progress, solve};
 pub use solution::{Plan, SolutionFile, Status};

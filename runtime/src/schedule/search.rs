@@ -35,6 +35,19 @@ pub struct Options {
     /// Most branch-and-bound nodes kept open at once; the solver lowers it
     /// further so that the open nodes take about 256 MiB at most.
     pub max_open_nodes: usize,
+    pub method: Method,
+}
+
+/// Which search.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Method {
+    /// Priority rules, large-neighbourhood search and branch-and-bound over
+    /// subtask placements, alternating (this module).
+    #[default]
+    Hybrid,
+    /// The paper's: branch-and-bound over strategy choices with an
+    /// assignment-and-timing MILP at each node ([`super::timing`]).
+    StrategyMilp,
 }
 
 impl Default for Options {
@@ -46,6 +59,7 @@ impl Default for Options {
             target: None,
             patience: None,
             max_open_nodes: 400_000,
+            method: Method::Hybrid,
         }
     }
 }
@@ -251,6 +265,9 @@ pub fn solve(
     options: &Options,
     progress: impl FnMut(&Progress),
 ) -> Result<Outcome, InstanceError> {
+    if options.method == Method::StrategyMilp {
+        return super::timing::solve(problem, options, progress);
+    }
     let started = Instant::now();
     let bounds = Bounds::new(problem);
     let root = Partial::new(problem);

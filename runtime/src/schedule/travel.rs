@@ -149,6 +149,20 @@ impl Travel {
         }
     }
 
+    /// The same distances for a selection of subtasks, renumbered in the
+    /// order given.
+    pub fn restricted(&self, subtasks: &[usize]) -> Travel {
+        let n = subtasks.len();
+        let between = subtasks
+            .iter()
+            .flat_map(|&i| subtasks.iter().map(move |&j| self.between[i * self.n + j]))
+            .collect();
+        let from_start = (0..self.speed.len())
+            .flat_map(|r| subtasks.iter().map(move |&j| self.from_start[r * self.n + j]))
+            .collect();
+        Travel { n, between, from_start, speed: self.speed.clone() }
+    }
+
     /// Time robot `r` needs from subtask `from` (its start when `None`) to `to`.
     pub fn time(&self, r: usize, from: Option<usize>, to: usize) -> f64 {
         let d = match from {
