@@ -130,11 +130,13 @@ impl Default for Limits {
 pub struct Solved {
     /// The best integral solution found here, with its value.
     pub best: Option<(f64, Vec<f64>)>,
-    /// A proven lower bound on every solution below the cutoff (the best
-    /// value found, once the tree is exhausted; infinite when nothing
-    /// below the cutoff exists).
+    /// A proven lower bound on every solution (the least of the best value
+    /// found, the cutoff and the open nodes' bounds; once the tree is
+    /// exhausted, the best value or the cutoff, infinite when there was no
+    /// cutoff and nothing is feasible).
     pub bound: f64,
-    /// True when the tree was exhausted (no limit stopped it).
+    /// True when the tree was exhausted (no limit stopped it, and clarabel
+    /// answered for every part of it).
     pub complete: bool,
     pub nodes: u64,
 }
@@ -207,7 +209,11 @@ pub fn solve(model: &Model, limits: Limits, mut rounding: impl FnMut(&[f64]) -> 
     let mut nodes = 0;
     let mut lower = model.lower.clone();
     let mut upper = model.upper.clone();
-    let prune = |bound: f64, incumbent: f64| bound >= incumbent - 1e-9 * (1.0 + incumbent.abs());
+    // Subtrees clarabel could not answer for: their bounds stay open.
+    let mut lost = f64::INFINITY;
+    let prune = |bound: f64, incumbent: f64| {
+        incumbent.is_finite() && bound >= incumbent - 1e-9 * (1.0 + incumbent.abs())
+    };
     while let Some(node) = open.pop() {
         if prune(node.bound, incumbent) {
             if diving {
@@ -254,19 +260,30 @@ pub fn solve(model: &Model, limits: Limits, mut rounding: impl FnMut(&[f64]) -> 
                 .map(|v| (v, (lower[v] + upper[v]) / 2.0)),
         };
         let Some((v, at)) = branch else {
-            // Integral (or nothing left to branch on with an answer).
-            if let Some(mut x) = x {
-                for (value, &integer) in x.iter_mut().zip(&model.integer) {
-                    if integer {
-                        *value = value.round();
+            let Some(x) = x else {
+                // Every integer fixed and no answer: this part stays unknown.
+                lost = lost.min(bound);
+                continue;
+            };
+            // Integral to the tolerance: fix the integers where they round
+            // to and solve for the continuous part again, so a point that
+            // bends a constraint by the tolerance never becomes the best.
+            for (v, &integer) in model.integer.iter().enumerate() {
+                if integer {
+                    (lower[v], upper[v]) = (x[v].round(), x[v].round());
+                }
+            }
+            match relax(model, &lower, &upper) {
+                Relaxation::Solved(_, exact, _) => {
+                    let value = model.value(&exact);
+                    if value < incumbent {
+                        incumbent = value;
+                        best = Some((value, exact));
+                        settle(&mut open, &mut diving);
                     }
                 }
-                let value = model.value(&x);
-                if value < incumbent {
-                    incumbent = value;
-                    best = Some((value, x));
-                    settle(&mut open, &mut diving);
-                }
+                Relaxation::Infeasible => {}
+                Relaxation::Unknown => lost = lost.min(bound),
             }
             continue;
         };
@@ -282,8 +299,8 @@ pub fn solve(model: &Model, limits: Limits, mut rounding: impl FnMut(&[f64]) -> 
             open.push(Node { bound, depth: node.depth + 1, id: next_id, changes, diving });
         }
     }
-    let complete = open.is_empty();
-    let open_bound = open.iter().map(|n| n.bound).fold(f64::INFINITY, f64::min);
+    let complete = open.is_empty() && lost.is_infinite();
+    let open_bound = open.iter().map(|n| n.bound).fold(lost, f64::min);
     let bound = if complete { incumbent } else { open_bound.min(incumbent) };
     Solved { best, bound, complete, nodes }
 }
@@ -409,7 +426,7 @@ fn relax(model: &Model, lower: &[f64], upper: &[f64]) -> Relaxation {
     };
     solver.solve();
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+        status @ (SolverStatus::Solved | SolverStatus::AlmostSolved) => {
             let solution = &solver.solution;
             let value = solution.obj_val_dual.min(solution.obj_val) + constant;
             if !value.is_finite() {
@@ -418,7 +435,14 @@ fn relax(model: &Model, lower: &[f64], upper: &[f64]) -> Relaxation {
             for (c, &v) in free.iter().enumerate() {
                 x[v] = solution.x[c].clamp(lower[v], upper[v]);
             }
-            Relaxation::Solved(value - 1e-6 * (1.0 + value.abs()), x, relevant)
+            // At reduced accuracy the point still guides branching, but its
+            // value bounds nothing.
+            let bound = if status == SolverStatus::Solved {
+                value - 1e-6 * (1.0 + value.abs())
+            } else {
+                f64::NEG_INFINITY
+            };
+            Relaxation::Solved(bound, x, relevant)
         }
         SolverStatus::PrimalInfeasible => Relaxation::Infeasible,
         _ => Relaxation::Unknown,
@@ -476,6 +500,21 @@ mod tests {
         assert_eq!(x.iter().map(|v| v.round() as i32).collect::<Vec<_>>(), [1, 1, 0]);
         assert!(solved.complete);
         assert!((solved.bound - value).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_mixed_model_gets_its_continuous_part_solved_exactly() {
+        // min y with y >= |x - 2.4| for an integer x in 0..=5: x = 2, y = 0.4.
+        let mut model = Model::new();
+        let x = model.integer(0.0, 5.0, 0.0);
+        let y = model.continuous(0.0, 10.0, 1.0);
+        model.constraint(&[(y, 1.0), (x, 1.0)], Sense::Ge, 2.4);
+        model.constraint(&[(y, 1.0), (x, -1.0)], Sense::Ge, -2.4);
+        let solved = solve(&model, Limits::default(), |_| None);
+        let (value, point) = solved.best.expect("feasible");
+        assert!((value - 0.4).abs() < 1e-6, "{value}");
+        assert_eq!(point[x], 2.0);
+        assert!(solved.complete && (solved.bound - 0.4).abs() < 1e-6);
     }
 
     #[test]

@@ -31,8 +31,8 @@ use super::solution::{Plan, Status};
 
 const EPS: f64 = 1e-7;
 
-/// Most MILP nodes for an inner node's bound.
-const INNER_NODES: u64 = u64::MAX;
+/// Relative differences an LP's accuracy explains.
+const LP_TOLERANCE: f64 = 1e-6;
 
 /// Local-search moves that improve the first incumbent.
 const WARM_MOVES: u64 = 20_000;
@@ -160,8 +160,13 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
     // ones (the chains to the end, back from the horizon): they bound the
     // start variables and shrink each big-M to what its disjunction needs.
     let (mut earliest, mut latest) = (vec![p.now; n], vec![horizon; n]);
+    let fixed_start = |j: usize| p.fixed.iter().find(|f| f.subtask == j).map(|f| f.start);
     for strategy in &p.strategies {
         for &j in &strategy.topological {
+            if let Some(start) = fixed_start(j) {
+                (earliest[j], latest[j]) = (start, start);
+                continue;
+            }
             let sub = &p.subtasks[j];
             let reach = assign[sub.group]
                 .iter()
@@ -171,12 +176,11 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
                 sub.after.iter().fold(reach.max(p.now), |e, &a| e.max(earliest[a] + p.subtasks[a].duration));
         }
         for &j in strategy.topological.iter().rev() {
-            let sub = &p.subtasks[j];
-            latest[j] = sub.successors.iter().fold(horizon, |l, &k| l.min(latest[k])) - sub.duration;
+            if fixed_start(j).is_none() {
+                let sub = &p.subtasks[j];
+                latest[j] = sub.successors.iter().fold(horizon, |l, &k| l.min(latest[k])) - sub.duration;
+            }
         }
-    }
-    for f in &p.fixed {
-        (earliest[f.subtask], latest[f.subtask]) = (f.start, f.start);
     }
     let start: Vec<usize> = (0..n).map(|j| model.continuous(earliest[j], latest[j], 0.0)).collect();
     // The switch size that relaxes `s_second - s_first >= gap` entirely.
@@ -256,6 +260,7 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
     }
     // Task-level rules on windows: first start and last end of each task.
     let roots = |t: usize| &p.strategies[p.tasks[t].strategies.start].roots;
+    let soonest = |t: usize| roots(t).iter().map(|&j| earliest[j]).fold(horizon, f64::min);
     let members = |t: usize| p.strategies[p.tasks[t].strategies.start].subtasks.clone();
     for &(before, after, kind) in &p.precedences {
         match kind {
@@ -301,9 +306,8 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
     }
     for &(a, b) in &p.exclusions {
         let window = |t: usize, model: &mut Model| {
-            let soonest = roots(t).iter().map(|&j| earliest[j]).fold(horizon, f64::min);
             let (first, last) =
-                (model.continuous(soonest, horizon, 0.0), model.continuous(0.0, horizon, 0.0));
+                (model.continuous(soonest(t), horizon, 0.0), model.continuous(0.0, horizon, 0.0));
             for &j in roots(t) {
                 model.constraint(&[(first, 1.0), (start[j], -1.0)], Sense::Le, 0.0);
             }
@@ -317,7 +321,6 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
         let w = model.binary(0.0);
         model.set_priority(w, 2);
         // w = 1: a before b; w = 0: b before a.
-        let soonest = |t: usize| roots(t).iter().map(|&j| earliest[j]).fold(horizon, f64::min);
         let (ma, mb) = (horizon - soonest(b), horizon - soonest(a));
         model.constraint(&[(ea, 1.0), (sb, -1.0), (w, ma)], Sense::Le, ma);
         model.constraint(&[(eb, 1.0), (sa, -1.0), (w, -mb)], Sense::Le, 0.0);
@@ -379,8 +382,8 @@ struct NodeResult {
 }
 
 /// Solves the timing MILP of `p` (one strategy per task) for plans better
-/// than `upper`, until `deadline` or after `max_nodes`.
-fn solve_node(p: &Problem, upper: f64, deadline: Instant, max_nodes: u64) -> NodeResult {
+/// than `upper`, until `deadline`.
+fn solve_node(p: &Problem, upper: f64, deadline: Instant) -> NodeResult {
     // The priority rules first: a plan of this node's problem caps its horizon.
     let mut best: Option<Partial> = None;
     for genome in rule_genomes(p) {
@@ -394,7 +397,7 @@ fn solve_node(p: &Problem, upper: f64, deadline: Instant, max_nodes: u64) -> Nod
         return NodeResult { best: None, bound: f64::INFINITY, complete: true, nodes: 0 };
     }
     let timing = timing_model(p, cutoff + EPS);
-    let limits = Limits { deadline: Some(deadline), cutoff, max_nodes };
+    let limits = Limits { deadline: Some(deadline), cutoff, ..Limits::default() };
     let solved = milp::solve(&timing.model, limits, |x| {
         let robot: Vec<usize> = timing
             .assign
@@ -500,27 +503,40 @@ pub fn solve(
             None => problem.tasks[t].strategies.clone().collect(),
         }
     };
+    // Started tasks first (a started task's predecessors have started), so
+    // a node's restricted problem knows every robot's fixed work.
+    let started_task = |t: usize| problem.fixed.iter().any(|f| problem.subtasks[f.subtask].task == t);
+    let order: Vec<usize> = problem
+        .task_order
+        .iter()
+        .copied()
+        .filter(|&t| started_task(t))
+        .chain(problem.task_order.iter().copied().filter(|&t| !started_task(t)))
+        .collect();
     let mut open = BinaryHeap::from([Choice { bound: root_bound, chosen: Vec::new() }]);
-    // The bound of a node stopped by the deadline, still open.
-    let mut interrupted = f64::INFINITY;
+    // The least bound of what was left unproved (stopped by the deadline, or a MILP floor).
+    let mut unproved = f64::INFINITY;
     'search: while let Some(node) = open.pop() {
         if node.bound >= best.makespan - EPS {
             open.clear();
             break;
         }
-        let t = problem.task_order[node.chosen.len()];
+        let t = order[node.chosen.len()];
         for s in allowed(t) {
             if Instant::now() >= deadline {
-                interrupted = node.bound;
+                unproved = unproved.min(node.bound);
                 break 'search;
             }
             let mut chosen = node.chosen.clone();
             chosen.push((t, s));
-            let Ok(restricted) = restrict(problem, &chosen) else { continue };
+            let Ok(restricted) = restrict(problem, &chosen) else {
+                // Not expected (every part of a valid problem is valid); the
+                // subtree stays open rather than being ruled out.
+                unproved = unproved.min(node.bound);
+                continue;
+            };
             let leaf = chosen.len() == problem.tasks.len();
-            // Inner nodes only need a bound: a bounded tree gives one.
-            let max_nodes = if leaf { u64::MAX } else { INNER_NODES };
-            let result = solve_node(&restricted.problem, best.makespan, deadline, max_nodes);
+            let result = solve_node(&restricted.problem, best.makespan, deadline);
             nodes += result.nodes;
             let bound = result.bound.max(node.bound);
             if leaf && let Some(partial) = &result.best {
@@ -531,9 +547,14 @@ pub fn solve(
                     report(&best, root_bound, nodes, "strategy milp", &mut progress);
                 }
             }
-            if !result.complete && (leaf || Instant::now() >= deadline) {
+            if leaf && result.bound < best.makespan * (1.0 - LP_TOLERANCE) - EPS {
+                // The MILP's bound is below every plan replayed from it by
+                // more than an LP's tolerance: it stays the proof's floor.
+                unproved = unproved.min(bound);
+            }
+            if !result.complete && Instant::now() >= deadline {
                 // This node's other children are unexplored: its bound stays open.
-                interrupted = node.bound;
+                unproved = unproved.min(node.bound);
                 break 'search;
             }
             if !leaf && bound < best.makespan - EPS {
@@ -541,7 +562,7 @@ pub fn solve(
             }
         }
     }
-    let open_bound = open.iter().map(|c| c.bound).fold(interrupted, f64::min);
+    let open_bound = open.iter().map(|c| c.bound).fold(unproved, f64::min);
     let bound = open_bound.min(best.makespan).max(root_bound.min(best.makespan));
     let status = if best.makespan <= bound + EPS { Status::Optimal } else { Status::Feasible };
     report(&best, bound, nodes, "done", &mut progress);
