@@ -129,7 +129,7 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
                     generate_every_event: method == Method::GenerateEveryEvent,
                     quiet: true,
                     link: None,
-                    record: None,
+                    record: crate::run::Record::Off,
                     live: None,
                 };
                 match execute(model, sources, &run) {

@@ -218,9 +218,13 @@ enum Command {
         /// Write the metrics (JSON) here at the end.
         #[arg(long)]
         metrics: Option<PathBuf>,
-        /// Record the run as MCAP here (Foxglove opens it; `dexterc explain` reads it).
+        /// Record the run as MCAP here (Foxglove opens it; `dexterc explain` reads it). Default:
+        /// `runs/MISSION-YYYYMMDD-HHMMSS.mcap` (the folder is `$DEXTER_RUNS` when set).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Write no recording.
+        #[arg(long, conflicts_with = "record")]
+        no_record: bool,
         /// Serve the run live to Foxglove (its WebSocket protocol) on this address.
         #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "HOST:PORT")]
         live: Option<String>,
@@ -425,6 +429,7 @@ fn main() -> ExitCode {
             log,
             metrics,
             record,
+            no_record,
             live,
             fleet,
             listen,
@@ -456,7 +461,11 @@ fn main() -> ExitCode {
                 pace,
                 log: log.as_deref(),
                 metrics: metrics.as_deref(),
-                record: record.as_deref(),
+                record: match (record.as_deref(), no_record) {
+                    (Some(path), _) => run::Record::To(path),
+                    (None, true) => run::Record::Off,
+                    (None, false) => run::Record::Default,
+                },
                 live: live.as_deref(),
                 greedy,
                 generate_every_event,

@@ -44,8 +44,8 @@ pub struct RunArgs<'a> {
     pub plan_time: f64,
     pub pace: f64,
     pub log: Option<&'a Path>,
-    /// Write an MCAP recording here.
-    pub record: Option<&'a Path>,
+    /// Where the MCAP recording goes.
+    pub record: Record<'a>,
     /// Serve the recording's channels live (Foxglove's WebSocket protocol) on this address.
     pub live: Option<&'a str>,
     pub metrics: Option<&'a Path>,
@@ -55,6 +55,16 @@ pub struct RunArgs<'a> {
     pub quiet: bool,
     /// The robots are agents on the network (`--fleet zenoh|ros2`), not the simulator's.
     pub link: Option<LinkArgs>,
+}
+
+/// Where a run's recording goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Record<'a> {
+    /// A new file in the runs folder (`$DEXTER_RUNS`, else `runs`); a run
+    /// that cannot write it goes on without, with a warning.
+    Default,
+    To(&'a Path),
+    Off,
 }
 
 /// How `dexterc run --fleet zenoh|ros2` reaches the robots' agents.
@@ -154,7 +164,9 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         scenario: scenario_path.display().to_string(),
         llm: args.llm.to_string(),
     };
-    if args.record.is_some() && args.record == args.log {
+    if let Record::To(path) = args.record
+        && Some(path) == args.log
+    {
         return Err((2, "--record and --log name the same file".into()));
     }
     // Every output opened before any is written.
@@ -165,10 +177,27 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         )),
         None => None,
     };
-    let recorder = match (args.record, args.live) {
-        (None, None) => None,
-        (path, live) => Some(recorder(path, live, &site, &dag, args.quiet)?),
+    let default_path = match args.record {
+        Record::Default if cfg!(feature = "record") => new_recording_path(args.mission),
+        _ => None,
     };
+    let record_path = match args.record {
+        Record::To(path) => Some(path),
+        _ => default_path.as_deref(),
+    };
+    let recorder = match (record_path, args.live) {
+        (None, None) => None,
+        (path, live) => match recorder(path, live, &site, &dag, args.quiet) {
+            Ok(recorder) => Some(recorder),
+            // The default recording is a convenience: without it the run goes on.
+            Err((_, why)) if default_path.is_some() && args.live.is_none() => {
+                eprintln!("warning: not recording this run: {why} (--no-record says so quietly)");
+                None
+            }
+            Err(failure) => return Err(failure),
+        },
+    };
+    let record_path = if recorder.is_some() { record_path } else { None };
     if let Some(recorder) = &recorder {
         world = recorded(world, recorder);
     }
@@ -236,11 +265,15 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         eprintln!("warning: the run log could not be written completely: {e}");
     }
     drop(world);
-    if let Some(e) = finish_recording(recorder, args.record) {
+    let recorded_to = record_path.filter(|_| recorder.is_some());
+    if let Some(e) = finish_recording(recorder, record_path) {
         eprintln!("warning: the recording could not be written completely: {e}");
     }
     if !quiet {
         eprint!("{}", summary(&metrics));
+        if let Some(path) = recorded_to {
+            eprintln!("recorded: {} (dexterc explain reads it; Foxglove opens it)", path.display());
+        }
     }
     if let Some(path) = args.metrics {
         let text = serde_json::to_string_pretty(&metrics).map_err(|e| (2, e.to_string()))?;
@@ -248,6 +281,49 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
             .map_err(|e| (2, format!("cannot write `{}`: {e}", path.display())))?;
     }
     Ok(metrics)
+}
+
+/// A new file for this run's recording in the runs folder: the mission's
+/// name and the UTC time it started, numbered if that is taken; `None`
+/// (with a warning) when the folder cannot be made.
+fn new_recording_path(mission: &Path) -> Option<PathBuf> {
+    let folder = std::env::var_os("DEXTER_RUNS").map_or_else(|| PathBuf::from("runs"), PathBuf::from);
+    if let Err(e) = std::fs::create_dir_all(&folder) {
+        eprintln!(
+            "warning: not recording this run: cannot make `{}`: {e} (--no-record says so quietly)",
+            folder.display()
+        );
+        return None;
+    }
+    let stem = mission.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    let stamp = utc_stamp(std::time::SystemTime::now());
+    (1..1000)
+        .map(|n| if n == 1 { format!("{stem}-{stamp}.mcap") } else { format!("{stem}-{stamp}-{n}.mcap") })
+        .map(|name| folder.join(name))
+        .find(|path| !path.exists())
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC.
+fn utc_stamp(time: std::time::SystemTime) -> String {
+    let seconds = time.duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rest) = ((seconds / 86_400) as i64, seconds % 86_400);
+    let (year, month, day) = civil_date(days);
+    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
+/// The proleptic Gregorian date `days` after 1970-01-01: count in 400-year
+/// eras of 146 097 days from 0000-03-01, so that leap days end each year.
+fn civil_date(days: i64) -> (i64, u32, u32) {
+    let shifted = days + 719_468;
+    let era = shifted.div_euclid(146_097);
+    let day_of_era = shifted.rem_euclid(146_097);
+    let year_of_era = (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let month_from_march = (5 * day_of_year + 2) / 153;
+    let day = (day_of_year - (153 * month_from_march + 2) / 5 + 1) as u32;
+    let month = if month_from_march < 10 { month_from_march + 3 } else { month_from_march - 9 } as u32;
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    (year, month, day)
 }
 
 #[cfg(feature = "record")]
@@ -802,5 +878,30 @@ impl SimWorld {
             }
             Err(e) => Some(format!("a new build of {} was not swapped in: {e}", path.display())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{civil_date, utc_stamp};
+
+    #[test]
+    fn dates_of_days_since_the_epoch() {
+        // Days counted by Python's `datetime.date` subtraction.
+        let known = [
+            (0, (1970, 1, 1)),
+            (-1, (1969, 12, 31)),
+            (11_016, (2000, 2, 29)),
+            (11_017, (2000, 3, 1)),
+            (20_807, (2026, 12, 20)),
+            (47_540, (2100, 2, 28)),
+            (47_541, (2100, 3, 1)),
+            (-25_567, (1900, 1, 1)),
+        ];
+        for (days, date) in known {
+            assert_eq!(civil_date(days), date, "{days}");
+        }
+        let time = std::time::UNIX_EPOCH + std::time::Duration::from_secs(1_797_728_523);
+        assert_eq!(utc_stamp(time), "20261220-010203");
     }
 }

@@ -45,6 +45,8 @@ fn spawn(dir: &Path, name: &str, args: &[&str]) -> Child {
         .current_dir(root())
         .args(args)
         .env("NO_COLOR", "1")
+        // Default recordings out of the checkout.
+        .env("DEXTER_RUNS", Path::new(env!("CARGO_TARGET_TMPDIR")).join("runs"))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(stderr)

@@ -146,12 +146,67 @@ fn a_recording_holds_every_channel_and_explains_like_the_log() {
 }
 
 #[test]
+fn every_run_is_recorded_unless_told_not_to() {
+    let dir = scratch("default");
+    let runs = dir.join("runs");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let run = |extra: &[&str], folder: &Path| {
+        let mut args = vec!["run", "missions/industrial_emergency.dx"];
+        args.extend_from_slice(extra);
+        common::dexterc_in(root, &args, &[("DEXTER_RUNS", folder)])
+    };
+    let recordings = || {
+        let mut names: Vec<String> = std::fs::read_dir(&runs)
+            .map(|entries| entries.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect())
+            .unwrap_or_default();
+        names.sort();
+        names
+    };
+    let out = run(&[], &runs);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let names = recordings();
+    assert_eq!(names.len(), 1, "{names:?}");
+    let name = &names[0];
+    // industrial_emergency-YYYYMMDD-HHMMSS.mcap
+    assert!(name.starts_with("industrial_emergency-") && name.ends_with(".mcap"), "{name}");
+    assert_eq!(name.len(), "industrial_emergency-".len() + 15 + ".mcap".len(), "{name}");
+    let path = runs.join(name);
+    assert!(text(&out.stderr).contains(&format!("recorded: {}", path.display())), "{}", text(&out.stderr));
+    let bytes = std::fs::read(&path).unwrap();
+    let topics: BTreeSet<String> =
+        mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    for topic in ["/dexter/log", "/scene", "/dexter/task_dag", "/dexter/events"] {
+        assert!(topics.contains(topic), "{topic} missing from {topics:?}");
+    }
+    let shown = dexterc(&["explain", path.to_str().unwrap()]);
+    assert!(shown.status.success(), "{}", text(&shown.stderr));
+    // The next run gets a file of its own (numbered within the same second).
+    assert!(run(&[], &runs).status.success());
+    assert_eq!(recordings().len(), 2);
+    // --no-record writes none; with --record as well it is a usage error.
+    let out = run(&["--no-record"], &runs);
+    assert!(out.status.success());
+    assert!(!text(&out.stderr).contains("recorded:"));
+    assert_eq!(recordings().len(), 2);
+    let out = run(&["--no-record", "--record", dir.join("x.mcap").to_str().unwrap()], &runs);
+    assert_eq!(out.status.code(), Some(2));
+    // A runs folder that cannot be made: the run goes on, unrecorded, with a warning.
+    let blocker = dir.join("a-file");
+    std::fs::write(&blocker, "").unwrap();
+    let out = run(&[], &blocker.join("runs"));
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("warning: not recording this run"), "{}", text(&out.stderr));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn live_serves_foxglove_websocket_clients_as_the_run_goes() {
     use tungstenite::client::IntoClientRequest;
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let address = format!("127.0.0.1:{port}");
     let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_dexterc"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("DEXTER_RUNS", common::runs_folder())
         .args([
             "run",
             "missions/industrial_emergency.dx",

@@ -121,6 +121,7 @@ fn spawn_run(args: &[&str]) -> std::process::Child {
         .current_dir(root())
         .args(args)
         .env("NO_COLOR", "1")
+        .env("DEXTER_RUNS", common::runs_folder())
         .stdin(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
