@@ -65,28 +65,11 @@ fn tiny_instances() -> Vec<(String, Problem, f64)> {
     out
 }
 
-#[test]
-fn tiny_instances_reach_the_brute_force_optimum_and_prove_it() {
+/// Every tiny instance solved with `options`: the brute-force optimum,
+/// proved, a bound not above it, no worse than the priority rules, valid.
+fn assert_tiny_optima(options: &Options) {
     for (name, problem, optimum) in tiny_instances() {
-        let (outcome, file) = solved(&problem, 10.0);
-        assert!(
-            (outcome.plan.makespan - optimum).abs() < 1e-6,
-            "{name}: {} vs {optimum}",
-            outcome.plan.makespan
-        );
-        assert_eq!(outcome.status, Status::Optimal, "{name}");
-        assert!(outcome.bound <= optimum + 1e-6, "{name}: bound {} above {optimum}", outcome.bound);
-        assert_valid(&problem, &file);
-    }
-}
-
-/// The paper's method (strategy branch-and-bound, a MILP per node) reaches
-/// the same optima on its own, and proves them.
-#[test]
-fn the_strategy_milp_reaches_the_brute_force_optimum_and_proves_it() {
-    for (name, problem, optimum) in tiny_instances() {
-        let options = Options { method: Method::StrategyMilp, ..options(60.0) };
-        let outcome = solve(&problem, &options, |_| {}).expect("solvable");
+        let outcome = solve(&problem, options, |_| {}).expect("solvable");
         assert!(
             (outcome.plan.makespan - optimum).abs() < 1e-6,
             "{name}: {} vs {optimum}",
@@ -97,6 +80,18 @@ fn the_strategy_milp_reaches_the_brute_force_optimum_and_proves_it() {
         assert!(outcome.plan.makespan <= outcome.greedy_makespan + 1e-9, "{name}");
         assert_valid(&problem, &outcome.solution_file(&problem));
     }
+}
+
+#[test]
+fn tiny_instances_reach_the_brute_force_optimum_and_prove_it() {
+    assert_tiny_optima(&options(10.0));
+}
+
+/// The paper's method (strategy branch-and-bound, a MILP per node) reaches
+/// the same optima on its own, and proves them.
+#[test]
+fn the_strategy_milp_reaches_the_brute_force_optimum_and_proves_it() {
+    assert_tiny_optima(&Options { method: Method::StrategyMilp, ..options(60.0) });
 }
 
 #[test]
