@@ -131,11 +131,9 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
     let started = std::time::Instant::now();
     let parts: Vec<(Formula, Tgba)> = match Tgba::from_ltl(ltl, f, MAX_STATES) {
         Ok(tgba) => vec![(f, tgba)],
-        Err(
-            TranslationError::TooManyTerms(_)
-            | TranslationError::TooManyStates(_)
-            | TranslationError::TooManyEdges(_),
-        ) if ltl.conjuncts(f).len() > 1 => {
+        Err(TranslationError::TooManyTerms(_) | TranslationError::TooManyStates(_))
+            if ltl.conjuncts(f).len() > 1 =>
+        {
             let conjuncts = ltl.conjuncts(f);
             let mut parts = Vec::new();
             for part in conjuncts {
@@ -227,11 +225,6 @@ pub fn translation_message(error: TranslationError) -> String {
         TranslationError::TooManyStates(n) => format!("the automaton has more than {n} states"),
         TranslationError::TooManyTerms(n) => {
             format!("a state expands into more than {n} terms; the formula is too large for now")
-        }
-        TranslationError::TooManyEdges(n) => {
-            format!(
-                "the automaton would have more than {n} edges; the formula is too large for one automaton"
-            )
         }
         TranslationError::TooManyEventualities(_) => {
             "more than 64 eventualities (U, F, M); at most 64 are supported".to_string()

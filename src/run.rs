@@ -177,11 +177,16 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         )),
         None => None,
     };
+    // The default recording is a convenience: without it the run goes on.
+    let unrecorded =
+        |why: String| eprintln!("warning: not recording this run: {why} (--no-record says so quietly)");
     let default_path = match args.record {
-        Record::Default if cfg!(feature = "record") => new_recording_path(args.mission),
+        Record::Default if cfg!(feature = "record") => {
+            new_recording_path(args.mission).map_err(unrecorded).ok()
+        }
         _ => None,
     };
-    let record_path = match args.record {
+    let mut record_path = match args.record {
         Record::To(path) => Some(path),
         _ => default_path.as_deref(),
     };
@@ -189,15 +194,14 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         (None, None) => None,
         (path, live) => match recorder(path, live, &site, &dag, args.quiet) {
             Ok(recorder) => Some(recorder),
-            // The default recording is a convenience: without it the run goes on.
-            Err((_, why)) if default_path.is_some() && args.live.is_none() => {
-                eprintln!("warning: not recording this run: {why} (--no-record says so quietly)");
+            Err((_, why)) if default_path.is_some() && live.is_none() => {
+                unrecorded(why);
+                record_path = None;
                 None
             }
             Err(failure) => return Err(failure),
         },
     };
-    let record_path = if recorder.is_some() { record_path } else { None };
     if let Some(recorder) = &recorder {
         world = recorded(world, recorder);
     }
@@ -265,13 +269,12 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
         eprintln!("warning: the run log could not be written completely: {e}");
     }
     drop(world);
-    let recorded_to = record_path.filter(|_| recorder.is_some());
     if let Some(e) = finish_recording(recorder, record_path) {
         eprintln!("warning: the recording could not be written completely: {e}");
     }
     if !quiet {
         eprint!("{}", summary(&metrics));
-        if let Some(path) = recorded_to {
+        if let Some(path) = record_path {
             eprintln!("recorded: {} (dexterc explain reads it; Foxglove opens it)", path.display());
         }
     }
@@ -284,23 +287,18 @@ pub fn execute(model: &Model, sources: &SourceMap, args: &RunArgs) -> Result<Met
 }
 
 /// A new file for this run's recording in the runs folder: the mission's
-/// name and the UTC time it started, numbered if that is taken; `None`
-/// (with a warning) when the folder cannot be made.
-fn new_recording_path(mission: &Path) -> Option<PathBuf> {
+/// name and the UTC time it started, numbered if that is taken; why not,
+/// when the folder cannot be made or every number is taken.
+fn new_recording_path(mission: &Path) -> Result<PathBuf, String> {
     let folder = std::env::var_os("DEXTER_RUNS").map_or_else(|| PathBuf::from("runs"), PathBuf::from);
-    if let Err(e) = std::fs::create_dir_all(&folder) {
-        eprintln!(
-            "warning: not recording this run: cannot make `{}`: {e} (--no-record says so quietly)",
-            folder.display()
-        );
-        return None;
-    }
+    std::fs::create_dir_all(&folder).map_err(|e| format!("cannot make `{}`: {e}", folder.display()))?;
     let stem = mission.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
     let stamp = utc_stamp(std::time::SystemTime::now());
     (1..1000)
         .map(|n| if n == 1 { format!("{stem}-{stamp}.mcap") } else { format!("{stem}-{stamp}-{n}.mcap") })
         .map(|name| folder.join(name))
         .find(|path| !path.exists())
+        .ok_or_else(|| format!("`{}` holds a thousand recordings of this second", folder.display()))
 }
 
 /// `YYYYMMDD-HHMMSS` in UTC.

@@ -369,7 +369,9 @@ fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() 
     for robots in &AGENTS[..2] {
         assert!(robots.iter().any(|r| !started_on(&log, r, 0.0).is_empty()), "{robots:?} did nothing");
     }
-    // The old-schema report said transport_ugv_2 failed: it was not heard.
+    // The old-schema report said transport_ugv_2 failed: it was not heard
+    // (it was dropped for its schema, as the world line below shows; coming
+    // from a stranger agent, it would have been dropped anyway).
     assert_eq!(failure_time(&log, "transport_ugv_2"), None);
     assert_lost_with_their_agent(&log, at_kill);
     let world: Vec<&str> =

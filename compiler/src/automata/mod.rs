@@ -73,8 +73,6 @@ pub enum TranslationError {
     TooManyStates(usize),
     /// One state's obligations expand into more than this many terms.
     TooManyTerms(usize),
-    /// A product of parts would have more than this many edges.
-    TooManyEdges(usize),
 }
 
 /// The most terms one expansion may produce before translation gives up.
@@ -295,12 +293,11 @@ impl Tgba {
         let mut composed = false;
         for part in parts {
             let part = Self::tableau(ltl, part, max_states)?;
-            whole = match whole.product(&part, ltl, max_states) {
-                Ok(product) => product,
+            whole = match whole.product(&part, ltl, max_states)? {
+                Some(product) => product,
                 // The bound counts every pair of edges; the joint tableau
                 // builds only the reachable ones.
-                Err(TranslationError::TooManyEdges(_)) => return Self::tableau(ltl, initial, max_states),
-                Err(error) => return Err(error),
+                None => return Self::tableau(ltl, initial, max_states),
             };
             composed = true;
         }

@@ -39,9 +39,11 @@ pub fn independent_parts(ltl: &mut Ltl, f: Formula) -> Vec<Formula> {
         i
     }
     let mut owner: HashMap<u32, usize> = HashMap::default();
+    let mut uses_props = vec![false; conjuncts.len()];
     for (i, &c) in conjuncts.iter().enumerate() {
         for g in ltl.subformulas(c) {
             if let Node::Prop(p) = *ltl.node(g) {
+                uses_props[i] = true;
                 let first = *owner.entry(p).or_insert(i);
                 let (a, b) = (root(&mut parent, first), root(&mut parent, i));
                 if a != b {
@@ -52,8 +54,7 @@ pub fn independent_parts(ltl: &mut Ltl, f: Formula) -> Vec<Formula> {
     }
     let mut groups: Vec<(usize, Vec<Formula>)> = Vec::new();
     for (i, &c) in conjuncts.iter().enumerate() {
-        let uses_props = ltl.subformulas(c).iter().any(|&g| matches!(ltl.node(g), Node::Prop(_)));
-        let r = if uses_props { root(&mut parent, i) } else { usize::MAX };
+        let r = if uses_props[i] { root(&mut parent, i) } else { usize::MAX };
         match groups.iter_mut().find(|(g, _)| *g == r) {
             Some((_, members)) => members.push(c),
             None => groups.push((r, vec![c])),
@@ -82,13 +83,21 @@ impl Tgba {
     /// The synchronous product: both automata read each letter together; a
     /// state is a pair, standing for the conjunction of the two
     /// obligations; the acceptance sets are `self`'s, then `other`'s.
-    pub fn product(&self, other: &Tgba, ltl: &mut Ltl, max_states: usize) -> Result<Tgba, TranslationError> {
+    /// `None` when the pairs of edges would pass [`MAX_EDGES`] (the caller
+    /// then translates the conjunction in one, which builds only the
+    /// reachable ones).
+    pub(crate) fn product(
+        &self,
+        other: &Tgba,
+        ltl: &mut Ltl,
+        max_states: usize,
+    ) -> Result<Option<Tgba>, TranslationError> {
         let sets = self.acceptance_sets + other.acceptance_sets;
         if sets > MAX_ACCEPTANCE_SETS {
             return Err(TranslationError::TooManyEventualities(sets));
         }
         if self.edges.len().saturating_mul(other.edges.len()) > MAX_EDGES {
-            return Err(TranslationError::TooManyEdges(MAX_EDGES));
+            return Ok(None);
         }
         fn outgoing(t: &Tgba) -> Vec<Vec<&Edge>> {
             let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); t.states.len()];
@@ -135,7 +144,7 @@ impl Tgba {
             at += 1;
         }
         let states = pairs.iter().map(|&(p, q)| ltl.and(self.states[p], other.states[q])).collect();
-        let props = if self.props.len() >= other.props.len() { &self.props } else { &other.props };
-        Ok(Tgba { states, edges, acceptance_sets: sets, props: props.clone() })
+        // Every part names its propositions from the one store, as the tableau does.
+        Ok(Some(Tgba { states, edges, acceptance_sets: sets, props: ltl.prop_names().to_vec() }))
     }
 }

@@ -50,9 +50,8 @@ pub type OpenWorld<'a> = dyn FnMut(&serde_json::Value) -> Result<Box<dyn World>,
 
 /// A robot this agent serves in the current run.
 struct Served {
-    /// Shown alive on the bus (not yet failed).
-    alive: bool,
     last_seq: u64,
+    /// Failed and withdrawn from the bus (no longer shown alive).
     failed: bool,
     pose: Option<[f64; 2]>,
     last_report: Option<(Instant, Option<[f64; 2]>)>,
@@ -126,7 +125,7 @@ pub fn serve(
             match heard {
                 Heard::Run(announcement) => agent.consider(announcement, open_world, log),
                 Heard::Commands { robot, commands } => agent.commands.push((robot, commands)),
-                Heard::Dropped { on, why } => log(&format!("dropped a message on `{on}`: {why}")),
+                Heard::Dropped { on, why } => log(&bus::dropped(&on, why)),
                 Heard::Status { .. } | Heard::Alive { .. } => {}
             }
         }
@@ -227,14 +226,7 @@ impl Agent<'_> {
         self.bus.serve(mission, robot)?;
         robots.insert(
             robot.to_string(),
-            Served {
-                alive: true,
-                last_seq: 0,
-                failed: false,
-                pose: None,
-                last_report: None,
-                running: BTreeMap::new(),
-            },
+            Served { last_seq: 0, failed: false, pose: None, last_report: None, running: BTreeMap::new() },
         );
         Ok(())
     }
@@ -345,7 +337,7 @@ fn report(
             (a, b) => a.is_some() != b.is_some(),
         };
         let due = served.last_report.is_none_or(|(at, last)| at.elapsed() >= HEARTBEAT || moved(last));
-        if !served.alive || (report.is_empty() && !due) {
+        if served.failed || (report.is_empty() && !due) {
             continue;
         }
         let status = Status {
@@ -366,7 +358,6 @@ fn report(
         served.last_report = Some((Instant::now(), served.pose));
         if status.failed {
             served.failed = true;
-            served.alive = false;
             bus.withdraw(&joined.mission, robot);
             log(&format!("{robot} failed; it is withdrawn from the link"));
         }
@@ -435,7 +426,7 @@ fn sort(
         }
         reports.entry(status.robot.clone()).or_default().subtasks.push(wire);
     }
-    let carrier = robots.iter().find(|(_, s)| !s.failed && s.alive).map(|(r, _)| r.clone());
+    let carrier = robots.iter().find(|(_, s)| !s.failed).map(|(r, _)| r.clone());
     for detection in &observations.detections {
         let by = if robots.get(&detection.by).is_some_and(|s| !s.failed) {
             Some(detection.by.clone())

@@ -27,6 +27,11 @@ pub enum Middleware {
     Ros2 { domain: u16 },
 }
 
+/// The log line for a message dropped on key or topic `on`.
+pub fn dropped(on: &str, why: impl std::fmt::Display) -> String {
+    format!("dropped a message on `{on}`: {why}")
+}
+
 /// One thing a bus heard, in the order it arrived.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Heard {

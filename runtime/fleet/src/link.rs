@@ -159,9 +159,7 @@ impl FleetLink {
                         self.agents.entry(robot.clone()).or_insert(status.agent);
                         on_run.insert(robot);
                     }
-                    Heard::Dropped { on, why } => {
-                        self.note(&on, format!("dropped a message on `{on}`: {why}"))
-                    }
+                    Heard::Dropped { on, why } => self.note(&on, bus::dropped(&on, why)),
                     _ => {}
                 }
             }
@@ -206,7 +204,7 @@ impl FleetLink {
             match heard {
                 Heard::Status { robot, on, status } => self.absorb(&robot, &on, status, into, poses),
                 Heard::Alive { robot, alive } => liveliness.push((robot, alive)),
-                Heard::Dropped { on, why } => self.note(&on, format!("dropped a message on `{on}`: {why}")),
+                Heard::Dropped { on, why } => self.note(&on, bus::dropped(&on, why)),
                 Heard::Run(_) | Heard::Commands { .. } => {}
             }
         }
@@ -228,13 +226,11 @@ impl FleetLink {
             return; // an agent still on an earlier run
         }
         if channel != status.robot {
-            let message = format!("dropped a message on `{on}`: it is about `{}`", status.robot);
-            self.note(on, message);
+            self.note(on, bus::dropped(on, format_args!("it is about `{}`", status.robot)));
             return;
         }
         if !self.robots.contains(&status.robot) {
-            let message = format!("dropped a message on `{on}`: `{}` is not in this fleet", status.robot);
-            self.note(on, message);
+            self.note(on, bus::dropped(on, format_args!("`{}` is not in this fleet", status.robot)));
             return;
         }
         if self.lost.contains(&status.robot) {

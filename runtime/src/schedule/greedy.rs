@@ -7,6 +7,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+use super::local::makespan;
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
 
@@ -214,6 +215,19 @@ pub fn rule_genomes(problem: &Problem) -> Vec<Genome> {
         .into_iter()
         .map(|priority| Genome { choice: choice.clone(), priority, robot: robot.clone() })
         .collect()
+}
+
+/// The best of the priority rules (the first of equals), with its plan:
+/// the baseline every search starts from.
+pub fn best_rule(problem: &Problem) -> (Genome, Partial) {
+    let mut best: Option<(Genome, Partial)> = None;
+    for genome in rule_genomes(problem) {
+        let partial = decode(problem, &genome);
+        if best.as_ref().is_none_or(|(_, b)| makespan(&partial) < makespan(b)) {
+            best = Some((genome, partial));
+        }
+    }
+    best.expect("there are priority rules")
 }
 
 /// A random genome: random strategies (fixed ones kept) and priorities drawn

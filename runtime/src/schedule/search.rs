@@ -12,7 +12,7 @@ use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
 
 use super::bound::Bounds;
-use super::greedy::{Rng, decode, random_genome, rule_genomes, tails};
+use super::greedy::{Rng, best_rule, decode, random_genome, tails};
 use super::local::{Improver, genome_of_plan, makespan, warm_genomes};
 use super::lp;
 use super::partial::Partial;
@@ -258,6 +258,13 @@ impl<F: FnMut(&Progress)> Solver<'_, F> {
     }
 }
 
+/// The bound before anything is placed: the critical-path and workload
+/// bounds, and the LP bound when nothing is fixed.
+pub(super) fn root_bound(problem: &Problem, bounds: &Bounds) -> f64 {
+    let bound = bounds.lower_bound(problem, &Partial::new(problem));
+    if problem.fixed.is_empty() { bound.max(lp::load_bound(problem, bounds)) } else { bound }
+}
+
 /// Solves `problem` within `options.time_limit`, calling `progress` on each
 /// improvement and about once a second.
 pub fn solve(
@@ -271,23 +278,12 @@ pub fn solve(
     let started = Instant::now();
     let bounds = Bounds::new(problem);
     let root = Partial::new(problem);
-    let mut bound = bounds.lower_bound(problem, &root);
-    if problem.fixed.is_empty() {
-        bound = bound.max(lp::load_bound(problem, &bounds));
-    }
+    let bound = root_bound(problem, &bounds);
     // The priority rules: the baseline and the first incumbent.
-    let mut best: Option<Partial> = None;
-    let mut best_genome = None;
-    let mut greedy_makespan = f64::INFINITY;
-    for genome in rule_genomes(problem) {
-        let partial = decode(problem, &genome);
-        let m = makespan(&partial);
-        greedy_makespan = greedy_makespan.min(m);
-        if best.as_ref().is_none_or(|b| m < makespan(b)) {
-            best = Some(partial);
-            best_genome = Some(genome);
-        }
-    }
+    let (genome, partial) = best_rule(problem);
+    let greedy_makespan = makespan(&partial);
+    let mut best = Some(partial);
+    let mut best_genome = Some(genome);
     if let Some((previous, plan)) = &options.warm_start {
         for genome in warm_genomes(problem, previous, plan) {
             let partial = decode(problem, &genome);

@@ -20,13 +20,12 @@ use std::collections::BinaryHeap;
 use std::time::Instant;
 
 use super::bound::Bounds;
-use super::greedy::{Genome, decode, rule_genomes};
+use super::greedy::best_rule;
 use super::local::{Improver, makespan};
-use super::lp;
 use super::milp::{self, Limits, Model, Sense};
 use super::partial::{NONE, Partial};
 use super::problem::{Fixed, Instance, InstanceError, PrecedenceKind, PrecedenceSpec, Problem, TaskSpec};
-use super::search::{Options, Outcome, Progress};
+use super::search::{Options, Outcome, Progress, root_bound};
 use super::solution::{Plan, Status};
 
 const EPS: f64 = 1e-7;
@@ -130,20 +129,19 @@ struct TimingModel {
 fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
     let n = p.subtasks.len();
     let root = Partial::new(p);
-    let mut is_fixed = vec![false; n];
+    let mut fixed: Vec<Option<Fixed>> = vec![None; n];
     for f in &p.fixed {
-        is_fixed[f.subtask] = true;
+        fixed[f.subtask] = Some(*f);
     }
-    let unfixed: Vec<usize> = (0..n).filter(|&j| !is_fixed[j]).collect();
+    let unfixed: Vec<usize> = (0..n).filter(|&j| fixed[j].is_none()).collect();
     let mut model = Model::new();
     let c = model.continuous(0.0, horizon, 1.0);
     // Assignment: a fixed member pins its group's robot.
-    let fixed_robot = |j: usize| p.fixed.iter().find(|f| f.subtask == j).map(|f| f.robot);
     let assign: Vec<Vec<(usize, usize)>> = p
         .groups
         .iter()
         .map(|group| {
-            let robots: Vec<usize> = match group.iter().find_map(|&j| fixed_robot(j)) {
+            let robots: Vec<usize> = match group.iter().find_map(|&j| fixed[j].map(|f| f.robot)) {
                 Some(r) => vec![r],
                 None => p.subtasks[group[0]].capable.clone(),
             };
@@ -160,23 +158,21 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
     // ones (the chains to the end, back from the horizon): they bound the
     // start variables and shrink each big-M to what its disjunction needs.
     let (mut earliest, mut latest) = (vec![p.now; n], vec![horizon; n]);
-    let fixed_start = |j: usize| p.fixed.iter().find(|f| f.subtask == j).map(|f| f.start);
+    // When robot r, from where the fixed work leaves it, can be at j.
+    let reach = |j: usize, r: usize| root.earliest_start(p, j, r, p.now);
     for strategy in &p.strategies {
         for &j in &strategy.topological {
-            if let Some(start) = fixed_start(j) {
-                (earliest[j], latest[j]) = (start, start);
+            if let Some(f) = fixed[j] {
+                (earliest[j], latest[j]) = (f.start, f.start);
                 continue;
             }
             let sub = &p.subtasks[j];
-            let reach = assign[sub.group]
-                .iter()
-                .map(|&(r, _)| root.robot_free[r] + p.travel_time(r, root.robot_last[r], j))
-                .fold(f64::INFINITY, f64::min);
+            let reach = assign[sub.group].iter().map(|&(r, _)| reach(j, r)).fold(f64::INFINITY, f64::min);
             earliest[j] =
                 sub.after.iter().fold(reach.max(p.now), |e, &a| e.max(earliest[a] + p.subtasks[a].duration));
         }
         for &j in strategy.topological.iter().rev() {
-            if fixed_start(j).is_none() {
+            if fixed[j].is_none() {
                 let sub = &p.subtasks[j];
                 latest[j] = sub.successors.iter().fold(horizon, |l, &k| l.min(latest[k])) - sub.duration;
             }
@@ -189,15 +185,14 @@ fn timing_model(p: &Problem, horizon: f64) -> TimingModel {
         |j: usize, r: usize| assign[p.subtasks[j].group].iter().find(|&&(q, _)| q == r).map(|&(_, v)| v);
     for (j, sub) in p.subtasks.iter().enumerate() {
         model.constraint(&[(c, 1.0), (start[j], -1.0)], Sense::Ge, sub.duration);
-        if is_fixed[j] {
+        if fixed[j].is_some() {
             continue;
         }
         for &a in &sub.after {
             model.constraint(&[(start[j], 1.0), (start[a], -1.0)], Sense::Ge, p.subtasks[a].duration);
         }
         for &(r, x) in &assign[sub.group] {
-            let reach = root.robot_free[r] + p.travel_time(r, root.robot_last[r], j);
-            model.constraint(&[(start[j], 1.0), (x, -reach)], Sense::Ge, 0.0);
+            model.constraint(&[(start[j], 1.0), (x, -reach(j, r))], Sense::Ge, 0.0);
         }
     }
     // Workload: each robot's subtasks, with the least travel into each, fit before C.
@@ -385,13 +380,7 @@ struct NodeResult {
 /// than `upper`, until `deadline`.
 fn solve_node(p: &Problem, upper: f64, deadline: Instant) -> NodeResult {
     // The priority rules first: a plan of this node's problem caps its horizon.
-    let mut best: Option<Partial> = None;
-    for genome in rule_genomes(p) {
-        let partial = decode(p, &genome);
-        if makespan(&partial) < best.as_ref().map_or(upper, makespan) - EPS {
-            best = Some(partial);
-        }
-    }
+    let mut best = Some(best_rule(p).1).filter(|partial| makespan(partial) < upper - EPS);
     let cutoff = best.as_ref().map_or(upper, makespan);
     if !cutoff.is_finite() {
         return NodeResult { best: None, bound: f64::INFINITY, complete: true, nodes: 0 };
@@ -457,23 +446,14 @@ pub fn solve(
 ) -> Result<Outcome, InstanceError> {
     let started = Instant::now();
     let deadline = started + options.time_limit;
-    let bounds = Bounds::new(problem);
-    let mut root_bound = bounds.lower_bound(problem, &Partial::new(problem));
-    if problem.fixed.is_empty() {
-        root_bound = root_bound.max(lp::load_bound(problem, &bounds));
-    }
-    let mut first: Option<(f64, Genome)> = None;
-    for genome in rule_genomes(problem) {
-        let m = makespan(&decode(problem, &genome));
-        if m < first.as_ref().map_or(f64::INFINITY, |f| f.0) {
-            first = Some((m, genome));
-        }
-    }
-    let Some((greedy_makespan, genome)) = first.filter(|f| f.0.is_finite()) else {
+    let root_bound = root_bound(problem, &Bounds::new(problem));
+    let (genome, partial) = best_rule(problem);
+    let greedy_makespan = makespan(&partial);
+    if !greedy_makespan.is_finite() {
         return Err(InstanceError::NoSchedule(
             "the list scheduler got stuck: the precedences and exclusions cannot all hold".into(),
         ));
-    };
+    }
     // Local search improves the incumbent the tree prunes against.
     let mut improver = Improver::new(problem, genome, options.seed);
     let mut moves = 0;
@@ -495,24 +475,23 @@ pub fn solve(
         })
     };
     report(&best, root_bound, nodes, "local search", &mut progress);
-    // Tasks with fixed subtasks keep their strategy.
+    // Started tasks keep the strategy of their fixed subtasks.
+    let mut started_with: Vec<Option<usize>> = vec![None; problem.tasks.len()];
+    for f in &problem.fixed {
+        let sub = &problem.subtasks[f.subtask];
+        started_with[sub.task] = Some(sub.strategy);
+    }
     let allowed = |t: usize| -> Vec<usize> {
-        let fixed = problem.fixed.iter().map(|f| &problem.subtasks[f.subtask]).find(|s| s.task == t);
-        match fixed {
-            Some(sub) => vec![sub.strategy],
+        match started_with[t] {
+            Some(s) => vec![s],
             None => problem.tasks[t].strategies.clone().collect(),
         }
     };
     // Started tasks first (a started task's predecessors have started), so
     // a node's restricted problem knows every robot's fixed work.
-    let started_task = |t: usize| problem.fixed.iter().any(|f| problem.subtasks[f.subtask].task == t);
-    let order: Vec<usize> = problem
-        .task_order
-        .iter()
-        .copied()
-        .filter(|&t| started_task(t))
-        .chain(problem.task_order.iter().copied().filter(|&t| !started_task(t)))
-        .collect();
+    let (first, rest): (Vec<usize>, Vec<usize>) =
+        problem.task_order.iter().partition(|&&t| started_with[t].is_some());
+    let order: Vec<usize> = first.into_iter().chain(rest).collect();
     let mut open = BinaryHeap::from([Choice { bound: root_bound, chosen: Vec::new() }]);
     // The least bound of what was left unproved (stopped by the deadline, or a MILP floor).
     let mut unproved = f64::INFINITY;

@@ -164,16 +164,13 @@ fn drain<M: DeserializeOwned>(
 
 impl Bus for RosBus {
     fn check_name(&self, what: &str, name: &str) -> Result<(), String> {
-        let mut chars = name.chars();
-        let starts_well = chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
-        if starts_well && chars.all(|c| c.is_ascii_alphanumeric() || c == '_') && !name.contains("__") {
-            Ok(())
-        } else {
-            Err(format!(
+        // ros2-client's own rules for one token of a name.
+        Name::new("/", name).map(|_| ()).map_err(|_| {
+            format!(
                 "{what} `{name}` cannot be part of a ROS topic name: letters, digits and single `_`s, not \
                  starting with a digit"
-            ))
-        }
+            )
+        })
     }
 
     fn watch_robots(&mut self, mission: &str, robots: &[String]) -> Result<(), String> {
@@ -249,8 +246,8 @@ impl Bus for RosBus {
     }
 
     fn take(&mut self) -> Vec<Heard> {
-        // Reports first, then liveliness: a robot that says it failed then
-        // withdraws.
+        // What arrived, then liveliness changes looked up now (`FleetLink::drain`
+        // orders reports before liveliness for every bus).
         let mut heard: Vec<Heard> = self.heard.try_iter().collect();
         for watched in &mut self.robots {
             let alive = self.context.publisher_count(&watched.topic) > 0;
