@@ -151,7 +151,7 @@ pub fn automaton(ltl: &mut Ltl, f: Formula, form: AutomatonForm, ba: bool) -> Re
     let printed: Vec<(Formula, Tgba, Option<Buchi>)> = parts
         .into_iter()
         .map(|(g, tgba)| {
-            let buchi = ba.then(|| tgba.degeneralize());
+            let buchi = ba.then(|| tgba.to_buchi(ltl, g));
             (g, tgba, buchi)
         })
         .collect();

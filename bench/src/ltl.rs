@@ -67,7 +67,7 @@ fn main() {
                 let mut ltl = Ltl::new();
                 let Ok(f) = ltl.parse(formula) else { break };
                 let tgba = Tgba::from_ltl(&mut ltl, f, MAX_STATES);
-                let buchi = tgba.as_ref().ok().map(|t| t.degeneralize());
+                let buchi = tgba.as_ref().ok().map(|t| t.to_buchi(&mut ltl, f));
                 best = best.min(start.elapsed());
                 result = Some((tgba, buchi));
                 if best > Duration::from_secs(1) {

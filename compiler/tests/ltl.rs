@@ -6,7 +6,8 @@
 //! - its negation normal form too;
 //! - printing and parsing back gives the same formula;
 //! - the TGBA translated from it, and its degeneralised Büchi automaton,
-//!   accept the word exactly when it holds.
+//!   accept the word exactly when it holds (the Büchi automaton is the
+//!   minimal weak deterministic one when that is smaller).
 
 use dexter_compiler::automata::Tgba;
 use dexter_compiler::ltl::eval::Lasso;
@@ -144,7 +145,7 @@ proptest! {
         prop_assert_eq!(ltl.parse(&printed).unwrap(), f, "printed {}", printed);
         let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
         prop_assert_eq!(tgba.accepts(&w), expected, "automaton of {} ({} states)", printed, tgba.states.len());
-        let buchi = tgba.degeneralize();
+        let buchi = tgba.to_buchi(&mut ltl, f);
         prop_assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {}", printed);
     }
 }
@@ -185,7 +186,7 @@ proptest! {
         let f = ltl.from_expr(&e);
         let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
         prop_assert_eq!(tgba.accepts(&w), expected, "automaton of {}", ltl.display(f));
-        let buchi = tgba.degeneralize();
+        let buchi = tgba.to_buchi(&mut ltl, f);
         prop_assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {}", ltl.display(f));
     }
 }
@@ -253,4 +254,38 @@ fn a_mission_of_rules_over_their_own_propositions_is_translated_part_by_part() {
         })
         .sum();
     assert!(tgba.acceptance_sets > sets, "the parts' sets side by side");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+
+    /// The minimal weak deterministic automaton, where a formula has one,
+    /// accepts exactly the words where the formula holds, and reads each
+    /// letter one way. (Debug builds also check a syntactic obligation's
+    /// automaton against the formula's negation.)
+    #[test]
+    fn minimal_weak_automata_agree_with_the_oracle(
+        e in expr(), words in proptest::collection::vec(lasso(), 24),
+    ) {
+        let mut ltl = Ltl::new();
+        let f = ltl.from_expr(&e);
+        let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
+        let Some(weak) = dexter_compiler::automata::weak::minimal(&tgba.degeneralize(), &mut ltl, f) else {
+            return Ok(());
+        };
+        eprintln!("WEAK {}", weak.tgba.states.len());
+        for (prefix, cycle) in &words {
+            let w = word(&mut ltl, prefix, cycle);
+            let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();
+            let expected = holds(&e, &letters, prefix.len(), 0);
+            prop_assert_eq!(weak.tgba.accepts(&w), expected, "weak automaton of {}", ltl.display(f));
+        }
+        for letter in 0..32u8 {
+            let w = word(&mut ltl, &[], &[letter]);
+            for state in 0..weak.tgba.states.len() {
+                let moves = weak.tgba.edges.iter().filter(|e| e.from == state && e.label.holds(&w.cycle[0])).count();
+                prop_assert!(moves <= 1, "state {} of {} reads a letter two ways", state, ltl.display(f));
+            }
+        }
+    }
 }

@@ -3,11 +3,14 @@
 //! visit); a state is accepting at the top level. Levels are kept only in
 //! accepting strongly connected components (Spot's SCC-aware
 //! degeneralisation); useless states are trimmed and the result reduced by
-//! bisimulation and simulation.
+//! bisimulation and simulation. [`Tgba::to_buchi`] then prefers the
+//! minimal weak deterministic automaton ([`super::weak`]) when the formula
+//! has a smaller one.
 
 use rustc_hash::FxHashMap as HashMap;
 
-use super::{Edge, Tgba};
+use super::{Edge, Tgba, weak};
+use crate::ltl::{Formula, Ltl};
 
 /// Up to this many edges both initial levels are tried.
 pub const BOTH_LEVELS_UP_TO: usize = 10_000;
@@ -21,6 +24,14 @@ pub struct Buchi {
 }
 
 impl Tgba {
+    /// The state-based Büchi automaton of `formula`, whose automaton this
+    /// is: degeneralised, or the minimal weak deterministic one when the
+    /// formula has one with fewer states.
+    pub fn to_buchi(&self, ltl: &mut Ltl, formula: Formula) -> Buchi {
+        let buchi = self.degeneralize();
+        weak::smaller(&buchi, ltl, formula).unwrap_or(buchi)
+    }
+
     /// The smaller of the two constructions that start the initial state at
     /// the bottom or at the top level; for a large automaton (more than
     /// [`BOTH_LEVELS_UP_TO`] edges) the bottom level's alone, to spare half

@@ -21,6 +21,7 @@ pub mod output;
 pub mod product;
 pub mod reduce;
 pub mod simulate;
+pub mod weak;
 
 use std::sync::Arc;
 

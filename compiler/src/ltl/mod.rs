@@ -8,6 +8,7 @@
 //! by id and free of duplicates, so structure never depends on hash order.
 
 pub mod eval;
+pub mod hierarchy;
 pub mod lower;
 pub mod parse;
 pub mod simplify;
