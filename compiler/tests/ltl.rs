@@ -289,3 +289,45 @@ proptest! {
         }
     }
 }
+
+/// Automata large enough for the reductions' size limits to matter (the
+/// Büchi automata of these were too large to simulate before their
+/// redundant edges were left out) agree with the store's evaluation on
+/// random words, biased per proposition so that both answers occur.
+#[test]
+fn large_automata_agree_with_evaluation_on_random_words() {
+    let formulas = [
+        "(GFp1 | FGp2) & (GFp2 | FGp3) & (GFp3 | FGp4) & (GFp4 | FGp5) & (GFp5 | FGp6) & (GFp6 | FGp7)",
+        "(G F exp) & G(insp & (fire -> F ext) & (hm -> F res) & ((hm & fire) -> F(res & F ext))) \
+         & G((lf & sf) -> F(ext_sf & F ext_lf))",
+    ];
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut random = move |below: u64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed % below
+    };
+    for text in formulas {
+        let mut ltl = Ltl::new();
+        let f = ltl.parse(text).unwrap();
+        let tgba = Tgba::from_ltl(&mut ltl, f, 50_000).unwrap();
+        let buchi = tgba.to_buchi(&mut ltl, f);
+        let props = ltl.prop_names().len() as u32;
+        let mut answers = [0usize; 2];
+        for _ in 0..400 {
+            let odds: Vec<u64> = (0..props).map(|_| [1, 5, 9][random(3) as usize]).collect();
+            let (prefix_len, cycle_len) = (random(4), 1 + random(4));
+            let mut letters: Vec<Vec<u32>> = (0..prefix_len + cycle_len)
+                .map(|_| (0..props).filter(|&p| random(10) < odds[p as usize]).collect())
+                .collect();
+            let cycle = letters.split_off(prefix_len as usize);
+            let w = Lasso { prefix: letters, cycle };
+            let expected = ltl.eval(f, &w);
+            answers[usize::from(expected)] += 1;
+            assert_eq!(tgba.accepts(&w), expected, "TGBA of {text} on {w:?}");
+            assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {text} on {w:?}");
+        }
+        assert!(answers[0] > 20 && answers[1] > 20, "{text}: answers {answers:?}");
+    }
+}

@@ -61,11 +61,14 @@ impl Tgba {
         // state keeps level 0, and an edge entering a component may take
         // any level, so it takes the one its target was first given.
         let info = self.sccs();
+        let stronger: Vec<Vec<Vec<usize>>> = by_source.iter().map(|edges| weaker_siblings(edges)).collect();
         let mut first_level: Vec<Option<usize>> = vec![None; self.states.len()];
         first_level[0] = Some(initial_level);
+        let mut targets = Vec::new();
         let mut at = 0;
         while at < pairs.len() {
             let (state, level) = pairs[at];
+            targets.clear();
             for edge in &by_source[state] {
                 let target = info.of[edge.to];
                 let next = if !info.accepting[target] {
@@ -85,7 +88,15 @@ impl Tgba {
                     pairs.push(key);
                     pairs.len() - 1
                 });
-                edges.push(Edge { from: at, label: edge.label.clone(), to, acceptance: 0 });
+                targets.push(to);
+            }
+            // Edges that differed only in their marks may now lead to one
+            // state: of those, one whose letters a weaker one reads is
+            // left out.
+            for (k, edge) in by_source[state].iter().enumerate() {
+                if !stronger[state][k].iter().any(|&j| targets[j] == targets[k]) {
+                    edges.push(Edge { from: at, label: edge.label.clone(), to: targets[k], acceptance: 0 });
+                }
             }
             at += 1;
         }
@@ -105,4 +116,34 @@ impl Tgba {
         }
         Buchi { tgba, accepting }
     }
+}
+
+/// For each of one state's edges, the earlier siblings with the same
+/// target whose labels it implies (weaker labels count as earlier, and of
+/// equal ones the first), so that dropping an edge for one of them never
+/// drops both.
+fn weaker_siblings(edges: &[&Edge]) -> Vec<Vec<usize>> {
+    let mut order: Vec<(usize, usize, usize)> =
+        edges.iter().enumerate().map(|(k, e)| (e.to, e.label.literals(), k)).collect();
+    order.sort_unstable();
+    // Labels as bit masks when their propositions allow, for speed.
+    let masks: Option<Vec<(u64, u64)>> = edges.iter().map(|e| e.label.masks()).collect();
+    let implies = |k: usize, j: usize| match &masks {
+        Some(m) => m[j].0 & !m[k].0 == 0 && m[j].1 & !m[k].1 == 0,
+        None => edges[k].label.implies(&edges[j].label),
+    };
+    let mut out = vec![Vec::new(); edges.len()];
+    let mut start = 0;
+    for at in 0..order.len() {
+        let (to, _, k) = order[at];
+        if order[start].0 != to {
+            start = at;
+        }
+        for &(.., j) in &order[start..at] {
+            if implies(k, j) {
+                out[k].push(j);
+            }
+        }
+    }
+    out
 }

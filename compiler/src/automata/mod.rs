@@ -41,6 +41,22 @@ impl Label {
     pub fn holds(&self, letter: &[u32]) -> bool {
         self.positive.iter().all(|p| letter.contains(p)) && self.negative.iter().all(|p| !letter.contains(p))
     }
+
+    /// Whether every letter meeting `self` meets `other`.
+    pub fn implies(&self, other: &Label) -> bool {
+        subset(&other.positive, &self.positive) && subset(&other.negative, &self.negative)
+    }
+
+    /// The positive and negative propositions as bit sets, when all are
+    /// below 64.
+    pub(crate) fn masks(&self) -> Option<(u64, u64)> {
+        let mask = |props: &[u32]| props.iter().try_fold(0u64, |m, &p| (p < 64).then(|| m | 1 << p));
+        Some((mask(&self.positive)?, mask(&self.negative)?))
+    }
+
+    pub(crate) fn literals(&self) -> usize {
+        self.positive.len() + self.negative.len()
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -9,8 +9,8 @@ use rustc_hash::FxHashMap as HashMap;
 
 use super::{Edge, Label, Tgba};
 
-/// A state's class and its outgoing edges (label id, marks, target class).
-type Signature = (usize, Vec<(u32, u64, usize)>);
+/// One move of a state in a signature: label id, marks, target class.
+type Move = (u32, u64, usize);
 
 impl Tgba {
     /// The automaton with bisimilar states merged and repeated edges
@@ -21,7 +21,7 @@ impl Tgba {
         // their labels, so each shared label is hashed by value once.
         let mut label_ids: HashMap<&Label, u32> = HashMap::default();
         let mut shared: HashMap<*const Label, u32> = HashMap::default();
-        let label_of: Vec<u32> = self
+        let mut label_of: Vec<u32> = self
             .edges
             .iter()
             .map(|e| {
@@ -31,51 +31,73 @@ impl Tgba {
                 })
             })
             .collect();
-        // Each id's place in the order of the labels themselves, so edges
-        // come out sorted by label as before, comparing numbers.
+        // Ids renumbered in the order of the labels themselves, so edges
+        // come out sorted by label as before, comparing numbers (and edges
+        // that came sorted need no sorting).
         let mut by_value: Vec<(&Label, u32)> = label_ids.iter().map(|(l, &id)| (*l, id)).collect();
         by_value.sort_unstable();
         let mut rank = vec![0u32; by_value.len()];
         for (place, &(_, id)) in by_value.iter().enumerate() {
             rank[id as usize] = place as u32;
         }
-        let mut by_source_ids: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (i, edge) in self.edges.iter().enumerate() {
-            by_source_ids[edge.from].push(i);
+        for label in &mut label_of {
+            *label = rank[*label as usize];
         }
-        // In (label, marks) order, so a signature comes out sorted but for
-        // runs of edges that differ only in their target, usually none.
-        for edges in &mut by_source_ids {
-            edges.sort_unstable_by_key(|&i| (label_of[i], self.edges[i].acceptance));
+        // Every state's edges as (label id, marks, target, edge), side by
+        // side, in (label, marks) order, so a signature comes out sorted
+        // but for runs of edges that differ only in their target.
+        let mut offsets = vec![0usize; n + 1];
+        for edge in &self.edges {
+            offsets[edge.from + 1] += 1;
+        }
+        for state in 0..n {
+            offsets[state + 1] += offsets[state];
+        }
+        let mut out = vec![(0u32, 0u64, 0usize, 0usize); self.edges.len()];
+        let mut fill = offsets.clone();
+        for (i, edge) in self.edges.iter().enumerate() {
+            out[fill[edge.from]] = (label_of[i], edge.acceptance, edge.to, i);
+            fill[edge.from] += 1;
+        }
+        for state in 0..n {
+            let edges = &mut out[offsets[state]..offsets[state + 1]];
+            if !edges.is_sorted() {
+                edges.sort_unstable();
+            }
         }
         let mut class = vec![0usize; n];
         let mut classes = 1;
-        let mut signature: Signature = (0, Vec::new());
+        // All states' signatures (their edges in class terms), one buffer
+        // reused every round; a state's is `spans[state]` of it.
+        let mut signatures: Vec<Move> = Vec::with_capacity(out.len());
+        let mut spans = vec![(0usize, 0usize); n];
         loop {
-            // A state's signature: its class and its edges in class terms.
-            // Looked up by reference, so only a new class's is kept.
-            let mut ids: HashMap<Signature, usize> = HashMap::default();
+            signatures.clear();
+            for state in 0..n {
+                let start = signatures.len();
+                let edges = &out[offsets[state]..offsets[state + 1]];
+                signatures.extend(edges.iter().map(|&(label, marks, to, _)| (label, marks, class[to])));
+                let signature = &mut signatures[start..];
+                if !signature.is_sorted() {
+                    signature.sort_unstable();
+                }
+                let mut kept = start;
+                for at in start..signatures.len() {
+                    if kept == start || signatures[at] != signatures[kept - 1] {
+                        signatures[kept] = signatures[at];
+                        kept += 1;
+                    }
+                }
+                signatures.truncate(kept);
+                spans[state] = (start, kept);
+            }
+            // A state's class next round: its class and signature this one.
+            let mut ids: HashMap<(usize, &[Move]), usize> = HashMap::default();
             let mut next = vec![0usize; n];
             for state in 0..n {
-                signature.0 = class[state];
-                signature.1.clear();
-                signature.1.extend(
-                    by_source_ids[state]
-                        .iter()
-                        .map(|&i| (label_of[i], self.edges[i].acceptance, class[self.edges[i].to])),
-                );
-                if !signature.1.is_sorted() {
-                    signature.1.sort_unstable();
-                }
-                signature.1.dedup();
-                next[state] = match ids.get(&signature) {
-                    Some(&id) => id,
-                    None => {
-                        let fresh = ids.len();
-                        ids.insert(signature.clone(), fresh);
-                        fresh
-                    }
-                };
+                let (start, end) = spans[state];
+                let fresh = ids.len();
+                next[state] = *ids.entry((class[state], &signatures[start..end])).or_insert(fresh);
             }
             let count = ids.len();
             class = next;
@@ -95,15 +117,21 @@ impl Tgba {
             }
         }
         let new = |state: usize| order[class[state]].unwrap_or(0);
-        let mut edges: Vec<Edge> = Vec::new();
+        let kept: usize = representatives.iter().map(|&rep| offsets[rep + 1] - offsets[rep]).sum();
+        let mut edges: Vec<Edge> = Vec::with_capacity(kept);
+        let mut sorted: Vec<(u32, usize, u64, usize)> = Vec::new();
         for &rep in &representatives {
-            let mut out: Vec<(u32, usize, u64, usize)> = by_source_ids[rep]
-                .iter()
-                .map(|&i| (rank[label_of[i] as usize], new(self.edges[i].to), self.edges[i].acceptance, i))
-                .collect();
-            out.sort_unstable();
-            out.dedup_by_key(|&mut (label, to, acceptance, _)| (label, to, acceptance));
-            edges.extend(out.into_iter().map(|(_, to, acceptance, i)| Edge {
+            sorted.clear();
+            sorted.extend(
+                out[offsets[rep]..offsets[rep + 1]]
+                    .iter()
+                    .map(|&(label, marks, to, i)| (label, new(to), marks, i)),
+            );
+            if !sorted.is_sorted() {
+                sorted.sort_unstable();
+            }
+            sorted.dedup_by_key(|&mut (label, to, acceptance, _)| (label, to, acceptance));
+            edges.extend(sorted.iter().map(|&(_, to, acceptance, i)| Edge {
                 from: new(rep),
                 label: self.edges[i].label.clone(),
                 to,

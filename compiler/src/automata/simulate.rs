@@ -7,18 +7,12 @@
 //! simulating its target (the "little brother" rule). Both keep the
 //! language, for generalised and state-based acceptance alike.
 
-use super::{Edge, Label, Tgba};
+use super::{Edge, Tgba};
 
 /// The simulation is computed only when its cost estimate (state pairs
 /// times edge pairs per round) is below this; larger automata are left
 /// as they are.
 const WORK_LIMIT: usize = 40_000_000;
-
-/// Whether every letter meeting `a` meets `b`.
-fn implies(a: &Label, b: &Label) -> bool {
-    let within = |small: &[u32], large: &[u32]| small.iter().all(|x| large.binary_search(x).is_ok());
-    within(&b.positive, &a.positive) && within(&b.negative, &a.negative)
-}
 
 impl Tgba {
     /// The automaton reduced by direct simulation; state 0 stays initial.
@@ -39,7 +33,7 @@ impl Tgba {
                 let e = &self.edges[e];
                 by_source[r].iter().any(|&f| {
                     let f = &self.edges[f];
-                    e.acceptance & !f.acceptance == 0 && sim[e.to * n + f.to] && implies(&e.label, &f.label)
+                    e.acceptance & !f.acceptance == 0 && sim[e.to * n + f.to] && e.label.implies(&f.label)
                 })
             })
         };
@@ -97,13 +91,13 @@ impl Tgba {
                     if j == k || edge.acceptance & !other.acceptance != 0 || !sim[edge.to * n + other.to] {
                         return false;
                     }
-                    if !implies(&edge.label, &other.label) {
+                    if !edge.label.implies(&other.label) {
                         return false;
                     }
                     // Of two edges dominating each other, keep the first.
                     let mutual = other.acceptance & !edge.acceptance == 0
                         && sim[other.to * n + edge.to]
-                        && implies(&other.label, &edge.label);
+                        && other.label.implies(&edge.label);
                     !mutual || j < k
                 });
                 if !dominated && class[edge.to] != usize::MAX {
