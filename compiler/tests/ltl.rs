@@ -217,6 +217,26 @@ fn every_benchmark_formula_parses_and_round_trips() {
     assert!(count > 100, "{count} formulas");
 }
 
+/// Büchi state counts that Spot 2.12.1 (`ltl2tgba -B`) also reaches, each
+/// through a different reduction: the minimal weak deterministic automaton
+/// of an obligation, and the order of acceptance sets in degeneralisation.
+#[test]
+fn buchi_automata_as_small_as_spots() {
+    for (text, states) in [
+        ("F p1 | G p2", 3),
+        ("(X p0 U p1) | !X(p0 U (p0 & p1))", 1),
+        ("F p0 -> (!p1 U p0)", 3),
+        ("G(p0 -> (F p1 -> (!p1 U (p2 | (!p1 & p3 & X(!p1 U p4))))))", 3),
+        ("G(p0 -> F(p1 & X F p2))", 5),
+        ("G(p0 -> F(p1 & !p2 & X(!p2 U p3)))", 5),
+    ] {
+        let mut ltl = Ltl::new();
+        let f = ltl.parse(text).unwrap();
+        let buchi = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap().to_buchi(&mut ltl, f);
+        assert_eq!(buchi.tgba.states.len(), states, "{text}");
+    }
+}
+
 #[test]
 fn absorption_keeps_conjunctions_of_recurrences_small() {
     let mut ltl = Ltl::new();
@@ -273,7 +293,6 @@ proptest! {
         let Some(weak) = dexter_compiler::automata::weak::minimal(&tgba.degeneralize(), &mut ltl, f) else {
             return Ok(());
         };
-        eprintln!("WEAK {}", weak.tgba.states.len());
         for (prefix, cycle) in &words {
             let w = word(&mut ltl, prefix, cycle);
             let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();

@@ -15,6 +15,27 @@ use crate::ltl::{Formula, Ltl};
 /// Up to this many edges both initial levels are tried.
 pub const BOTH_LEVELS_UP_TO: usize = 10_000;
 
+/// Orders of the acceptance sets are tried (all of them) up to this many
+/// sets and this many edges.
+const MAX_ORDERED_SETS: usize = 4;
+const ORDERS_UP_TO: usize = 400;
+
+/// Every order of `n` items, the identity first.
+fn orders(n: usize) -> Vec<Vec<usize>> {
+    if n == 0 {
+        return vec![vec![]];
+    }
+    let mut out = Vec::new();
+    for shorter in orders(n - 1) {
+        for at in (0..n).rev() {
+            let mut order = shorter.clone();
+            order.insert(at, n - 1);
+            out.push(order);
+        }
+    }
+    out
+}
+
 /// A state-based Büchi automaton. Its `tgba` has one acceptance set, the
 /// edges leaving accepting states, so [`Tgba::accepts`] applies to it.
 #[derive(Clone, Debug)]
@@ -32,11 +53,45 @@ impl Tgba {
         weak::smaller(&buchi, ltl, formula).unwrap_or(buchi)
     }
 
-    /// The smaller of the two constructions that start the initial state at
-    /// the bottom or at the top level; for a large automaton (more than
-    /// [`BOTH_LEVELS_UP_TO`] edges) the bottom level's alone, to spare half
-    /// the work (on the benchmark's large automata it is never the larger).
+    /// The smallest construction over the orders of the acceptance sets
+    /// (all of them for a small automaton: the order levels count the sets
+    /// in decides which states need copies), each the smaller of starting
+    /// the initial state at the bottom or at the top level; for a large
+    /// automaton (more than [`BOTH_LEVELS_UP_TO`] edges) the bottom level's
+    /// alone, to spare half the work (on the benchmark's large automata it
+    /// is never the larger).
     pub fn degeneralize(&self) -> Buchi {
+        let mut best = self.degeneralize_levels();
+        if self.acceptance_sets > 1
+            && self.acceptance_sets <= MAX_ORDERED_SETS
+            && self.edges.len() <= ORDERS_UP_TO
+        {
+            for order in orders(self.acceptance_sets).into_iter().skip(1) {
+                // As few states as the TGBA: another order will not do better.
+                if best.tgba.states.len() <= self.states.len() {
+                    break;
+                }
+                let buchi = self.with_sets_in(&order).degeneralize_levels();
+                if buchi.tgba.states.len() < best.tgba.states.len() {
+                    best = buchi;
+                }
+            }
+        }
+        best
+    }
+
+    /// The automaton with acceptance set `order[i]` renumbered `i`.
+    fn with_sets_in(&self, order: &[usize]) -> Tgba {
+        let mut tgba = self.clone();
+        for edge in &mut tgba.edges {
+            edge.acceptance =
+                order.iter().enumerate().fold(0, |m, (i, &set)| m | (edge.acceptance >> set & 1) << i);
+        }
+        tgba
+    }
+
+    /// The smaller of the constructions from the bottom and the top level.
+    fn degeneralize_levels(&self) -> Buchi {
         let low = self.degeneralize_from(0);
         if self.acceptance_sets == 0 || self.edges.len() > BOTH_LEVELS_UP_TO {
             return low;
