@@ -17,10 +17,7 @@ impl Tgba {
         // Product edges (from, to, acceptance), from the initial node.
         let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); nodes];
         let mut seen = vec![false; nodes];
-        let mut by_source: Vec<Vec<&super::Edge>> = vec![Vec::new(); self.states.len()];
-        for edge in &self.edges {
-            by_source[edge.from].push(edge);
-        }
+        let by_source = self.outgoing();
         let mut stack = vec![id(0, 0)];
         seen[id(0, 0)] = true;
         while let Some(node) = stack.pop() {

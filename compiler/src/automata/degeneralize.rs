@@ -108,10 +108,7 @@ impl Tgba {
         let mut ids: HashMap<(usize, usize), usize> = HashMap::from_iter([((0, initial_level), 0)]);
         let mut pairs = vec![(0usize, initial_level)];
         let mut edges = Vec::new();
-        let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];
-        for edge in &self.edges {
-            by_source[edge.from].push(edge);
-        }
+        let by_source = self.outgoing();
         // Levels matter only inside accepting components: elsewhere every
         // state keeps level 0, and an edge entering a component may take
         // any level, so it takes the one its target was first given.

@@ -385,6 +385,15 @@ impl Tgba {
     pub fn all_sets(&self) -> u64 {
         sets_mask(self.acceptance_sets)
     }
+
+    /// Each state's outgoing edges, in the order of `edges`.
+    pub(crate) fn outgoing(&self) -> Vec<Vec<&Edge>> {
+        let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];
+        for edge in &self.edges {
+            by_source[edge.from].push(edge);
+        }
+        by_source
+    }
 }
 
 /// The marks of the first `sets` acceptance sets (at most 64).

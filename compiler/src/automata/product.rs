@@ -99,14 +99,7 @@ impl Tgba {
         if self.edges.len().saturating_mul(other.edges.len()) > MAX_EDGES {
             return Ok(None);
         }
-        fn outgoing(t: &Tgba) -> Vec<Vec<&Edge>> {
-            let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); t.states.len()];
-            for edge in &t.edges {
-                by_source[edge.from].push(edge);
-            }
-            by_source
-        }
-        let (left, right) = (outgoing(self), outgoing(other));
+        let (left, right) = (self.outgoing(), other.outgoing());
         let mut pairs = vec![(0usize, 0usize)];
         let mut ids: HashMap<(usize, usize), usize> = HashMap::from_iter([((0, 0), 0)]);
         let mut labels: HashMap<(usize, usize), Arc<Label>> = HashMap::default();

@@ -18,21 +18,16 @@ impl Tgba {
     /// The automaton reduced by direct simulation; state 0 stays initial.
     pub fn simulate(self) -> Tgba {
         let n = self.states.len();
-        let mut by_source: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (i, edge) in self.edges.iter().enumerate() {
-            by_source[edge.from].push(i);
-        }
         let degree = self.edges.len() / n.max(1) + 1;
         if n.saturating_mul(n).saturating_mul(degree * degree) > WORK_LIMIT {
             return self;
         }
+        let by_source = self.outgoing();
         // sim[q * n + r]: r simulates q.
         let mut sim = vec![true; n * n];
         let matched = |sim: &[bool], q: usize, r: usize| {
-            by_source[q].iter().all(|&e| {
-                let e = &self.edges[e];
-                by_source[r].iter().any(|&f| {
-                    let f = &self.edges[f];
+            by_source[q].iter().all(|e| {
+                by_source[r].iter().any(|f| {
                     e.acceptance & !f.acceptance == 0 && sim[e.to * n + f.to] && e.label.implies(&f.label)
                 })
             })
@@ -72,8 +67,8 @@ impl Tgba {
                 }
             }
             let rep = representatives[class[q]];
-            for &e in &by_source[rep] {
-                let to = self.edges[e].to;
+            for e in &by_source[rep] {
+                let to = e.to;
                 if !seen[to] {
                     seen[to] = true;
                     queue.push(to);
@@ -84,10 +79,8 @@ impl Tgba {
         let mut edges = Vec::new();
         for (c, &rep) in representatives.iter().enumerate() {
             let out = &by_source[rep];
-            for (k, &e) in out.iter().enumerate() {
-                let edge = &self.edges[e];
-                let dominated = out.iter().enumerate().any(|(j, &f)| {
-                    let other = &self.edges[f];
+            for (k, edge) in out.iter().enumerate() {
+                let dominated = out.iter().enumerate().any(|(j, other)| {
                     if j == k || edge.acceptance & !other.acceptance != 0 || !sim[edge.to * n + other.to] {
                         return false;
                     }
@@ -122,10 +115,7 @@ impl Tgba {
     /// The automaton without the states the initial one cannot reach.
     pub fn reachable(&self) -> Tgba {
         let n = self.states.len();
-        let mut by_source: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (i, edge) in self.edges.iter().enumerate() {
-            by_source[edge.from].push(i);
-        }
+        let by_source = self.outgoing();
         let mut new = vec![usize::MAX; n];
         let mut order = vec![0usize];
         new[0] = 0;
@@ -133,8 +123,8 @@ impl Tgba {
         while at < order.len() {
             let q = order[at];
             at += 1;
-            for &e in &by_source[q] {
-                let to = self.edges[e].to;
+            for e in &by_source[q] {
+                let to = e.to;
                 if new[to] == usize::MAX {
                     new[to] = order.len();
                     order.push(to);

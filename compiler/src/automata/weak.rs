@@ -213,10 +213,7 @@ impl Subsets {
                 pairs.push((s, q));
             }
         }
-        let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); buchi.tgba.states.len()];
-        for edge in &buchi.tgba.edges {
-            by_source[edge.from].push(edge);
-        }
+        let by_source = buchi.tgba.outgoing();
         let bit = |p: &u32| 1usize << self.props.binary_search(p).unwrap_or(0);
         let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); pairs.len()];
         for (i, &(s, q)) in pairs.iter().enumerate() {
