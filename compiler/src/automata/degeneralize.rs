@@ -67,7 +67,8 @@ impl Tgba {
             && self.edges.len() <= ORDERS_UP_TO
         {
             for order in orders(self.acceptance_sets).into_iter().skip(1) {
-                // As few states as the TGBA: another order will not do better.
+                // As few states as the TGBA: another order could do better
+                // only through the simulation, which seldom happens.
                 if best.tgba.states.len() <= self.states.len() {
                     break;
                 }

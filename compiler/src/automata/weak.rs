@@ -40,6 +40,8 @@ struct Subsets {
     props: Vec<u32>,
     members: Vec<Vec<usize>>,
     next: Vec<Vec<usize>>,
+    /// Each Büchi state's successors on each letter, as bits.
+    successors: Vec<Vec<u128>>,
 }
 
 /// The minimal weak deterministic Büchi automaton equivalent to `buchi`,
@@ -150,7 +152,7 @@ impl Subsets {
             at += 1;
         }
         let members = sets.into_iter().map(|set| members_of(set).collect()).collect();
-        Some(Subsets { props, members, next })
+        Some(Subsets { props, members, next, successors })
     }
 
     /// Each subset's colour: components in the order Tarjan's algorithm
@@ -159,16 +161,9 @@ impl Subsets {
     /// that colour's parity does not tell.
     fn colours(&self, buchi: &Buchi) -> Vec<usize> {
         let count = self.members.len();
-        let out: Vec<Vec<(usize, u64)>> = self
-            .next
-            .iter()
-            .map(|row| {
-                let mut targets: Vec<usize> = row.clone();
-                targets.sort_unstable();
-                targets.dedup();
-                targets.into_iter().map(|t| (t, 0)).collect()
-            })
-            .collect();
+        let mut distinct = Distinct::new(count);
+        let out: Vec<Vec<(usize, u64)>> =
+            self.next.iter().map(|row| distinct.of(row.iter().copied()).map(|t| (t, 0)).collect()).collect();
         let components = tarjan(&out, &vec![true; count]);
         let accepting = self.accepting_components(buchi, &components.of);
         let mut colour_of = vec![0usize; components.count];
@@ -205,36 +200,37 @@ impl Subsets {
     /// accepting member.
     fn accepting_components(&self, buchi: &Buchi, component: &[usize]) -> Vec<bool> {
         let count = component.iter().max().map_or(0, |&c| c + 1);
-        let mut ids: HashMap<(usize, usize), usize> = HashMap::default();
-        let mut pairs = Vec::new();
+        // Pair (subset s, its k-th member) is `first[s] + k`.
+        let mut first = Vec::with_capacity(self.members.len() + 1);
+        first.push(0);
+        for members in &self.members {
+            first.push(first[first.len() - 1] + members.len());
+        }
+        let pair = |s: usize, q: usize| first[s] + self.members[s].binary_search(&q).unwrap_or(0);
+        let pairs = first[self.members.len()];
+        let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); pairs];
+        let mut distinct = Distinct::new(pairs);
+        for (s, members) in self.members.iter().enumerate() {
+            // Only a component with a cycle can be accepting.
+            if !self.next[s].iter().any(|&t| component[t] == component[s]) {
+                continue;
+            }
+            for &q in members {
+                let inside = self.next[s].iter().enumerate().filter(|&(_, &t)| component[t] == component[s]);
+                let targets = inside
+                    .flat_map(|(letter, &t)| members_of(self.successors[q][letter]).map(move |to| (t, to)));
+                out[pair(s, q)] = distinct.of(targets.map(|(t, to)| pair(t, to))).map(|j| (j, 0)).collect();
+            }
+        }
+        let inner = tarjan(&out, &vec![true; out.len()]);
+        let mut accepting = vec![false; count];
         for (s, members) in self.members.iter().enumerate() {
             for &q in members {
-                ids.insert((s, q), pairs.len());
-                pairs.push((s, q));
-            }
-        }
-        let by_source = buchi.tgba.outgoing();
-        let bit = |p: &u32| 1usize << self.props.binary_search(p).unwrap_or(0);
-        let mut out: Vec<Vec<(usize, u64)>> = vec![Vec::new(); pairs.len()];
-        for (i, &(s, q)) in pairs.iter().enumerate() {
-            for edge in &by_source[q] {
-                let positive = edge.label.positive.iter().fold(0, |m, p| m | bit(p));
-                let negative = edge.label.negative.iter().fold(0, |m, p| m | bit(p));
-                for (letter, &t) in self.next[s].iter().enumerate() {
-                    if component[t] == component[s] && letter & positive == positive && letter & negative == 0
-                    {
-                        out[i].push((ids[&(t, edge.to)], 0));
-                    }
+                let i = pair(s, q);
+                let on_cycle = out[i].iter().any(|&(j, _)| inner.of[j] == inner.of[i]);
+                if on_cycle && buchi.accepting[q] {
+                    accepting[component[s]] = true;
                 }
-            }
-        }
-        let inner = tarjan(&out, &vec![true; pairs.len()]);
-        let mut accepting = vec![false; count];
-        for (i, targets) in out.iter().enumerate() {
-            let (s, q) = pairs[i];
-            let on_cycle = targets.iter().any(|&(j, _)| inner.of[j] == inner.of[i]);
-            if on_cycle && buchi.accepting[q] {
-                accepting[component[s]] = true;
             }
         }
         accepting
@@ -288,13 +284,13 @@ impl Subsets {
         }
         let mut edges = Vec::new();
         let mut labels: HashMap<Label, Arc<Label>> = HashMap::default();
+        let mut letters_to: Vec<Vec<usize>> = vec![Vec::new(); classes];
         for (c, &s) in representative.iter().enumerate() {
-            let mut targets: Vec<usize> = self.next[s].iter().map(|&t| class(t)).collect();
-            let row = targets.clone();
-            targets.sort_unstable();
-            targets.dedup();
-            for to in targets {
-                for label in cubes(&self.props, &|letter| row[letter] == to) {
+            for (letter, &t) in self.next[s].iter().enumerate() {
+                letters_to[class(t)].push(letter);
+            }
+            for (to, letters) in letters_to.iter_mut().enumerate() {
+                for label in cubes(&self.props, &std::mem::take(letters)) {
                     let label = labels.entry(label.clone()).or_insert_with(|| Arc::new(label)).clone();
                     edges.push(Edge { from: c, label, to, acceptance: marks(s) });
                 }
@@ -341,6 +337,25 @@ impl Subsets {
     }
 }
 
+/// Removes repeats from lists of numbers below a bound, keeping first
+/// occurrences in order, with one stamp per number instead of a sort.
+struct Distinct {
+    stamp: Vec<usize>,
+    round: usize,
+}
+
+impl Distinct {
+    fn new(bound: usize) -> Self {
+        Distinct { stamp: vec![0; bound], round: 0 }
+    }
+
+    fn of(&mut self, items: impl Iterator<Item = usize>) -> impl Iterator<Item = usize> {
+        self.round += 1;
+        let (stamp, round) = (&mut self.stamp, self.round);
+        items.filter(move |&i| std::mem::replace(&mut stamp[i], round) != round)
+    }
+}
+
 /// The states in a set of them.
 fn members_of(mut set: u128) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
@@ -352,30 +367,31 @@ fn members_of(mut set: u128) -> impl Iterator<Item = usize> {
     })
 }
 
-/// Disjoint cubes over `props` (sorted) covering exactly the letters
-/// `member` holds, found by splitting on one proposition at a time.
-fn cubes(props: &[u32], member: &dyn Fn(usize) -> bool) -> Vec<Label> {
-    fn split(props: &[u32], member: &dyn Fn(usize) -> bool, at: usize, fixed: usize, out: &mut Vec<Label>) {
-        // The letters agreeing with `fixed` on the first `at` propositions.
-        let free = props.len() - at;
-        let letters = (0..1usize << free).map(|rest| fixed | rest << at);
-        let held = letters.clone().filter(|&l| member(l)).count();
-        if held == 0 {
+/// Disjoint cubes over `props` (sorted) covering exactly `letters` (bit
+/// sets over `props`, ascending, no repeats), found by splitting on one
+/// proposition at a time, the highest first, so that each half of a sorted
+/// run is a sorted run.
+fn cubes(props: &[u32], letters: &[usize]) -> Vec<Label> {
+    /// `letters` agree on every bit above `bit`; `fixed` holds those bits.
+    fn split(props: &[u32], letters: &[usize], bit: usize, fixed: usize, out: &mut Vec<Label>) {
+        if letters.is_empty() {
             return;
         }
-        if held == 1 << free {
+        if letters.len() == 1 << bit {
             let mut label = Label::default();
-            for (i, &p) in props[..at].iter().enumerate() {
+            for (i, &p) in props.iter().enumerate().skip(bit) {
                 if fixed >> i & 1 == 1 { label.positive.push(p) } else { label.negative.push(p) }
             }
             out.push(label);
             return;
         }
-        split(props, member, at + 1, fixed, out);
-        split(props, member, at + 1, fixed | 1 << at, out);
+        let below = bit - 1;
+        let half = letters.partition_point(|&l| l >> below & 1 == 0);
+        split(props, &letters[..half], below, fixed, out);
+        split(props, &letters[half..], below, fixed | 1 << below, out);
     }
     let mut out = Vec::new();
-    split(props, member, 0, 0, &mut out);
+    split(props, letters, props.len(), 0, &mut out);
     out
 }
 
