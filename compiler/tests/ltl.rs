@@ -217,9 +217,11 @@ fn every_benchmark_formula_parses_and_round_trips() {
     assert!(count > 100, "{count} formulas");
 }
 
-/// Büchi state counts that Spot 2.12.1 (`ltl2tgba -B`) also reaches, each
-/// through a different reduction: the minimal weak deterministic automaton
-/// of an obligation, and the order of acceptance sets in degeneralisation.
+/// Büchi state counts that Spot 2.12.1 (`ltl2tgba -B`) also reaches, or
+/// betters, each through a different reduction: the minimal weak
+/// deterministic automaton of an obligation, the order of acceptance sets
+/// in degeneralisation, merging states the negation allows (the last: 4
+/// states, where Spot has 5 and LTL2BA 6).
 #[test]
 fn buchi_automata_as_small_as_spots() {
     for (text, states) in [
@@ -229,6 +231,7 @@ fn buchi_automata_as_small_as_spots() {
         ("G(p0 -> (F p1 -> (!p1 U (p2 | (!p1 & p3 & X(!p1 U p4))))))", 3),
         ("G(p0 -> F(p1 & X F p2))", 5),
         ("G(p0 -> F(p1 & !p2 & X(!p2 U p3)))", 5),
+        ("(G F p1 & G F p0) -> G F p2", 4),
     ] {
         let mut ltl = Ltl::new();
         let f = ltl.parse(text).unwrap();
@@ -348,5 +351,28 @@ fn large_automata_agree_with_evaluation_on_random_words() {
             assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {text} on {w:?}");
         }
         assert!(answers[0] > 20 && answers[1] > 20, "{text}: answers {answers:?}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+
+    /// Merging Büchi states that the negation's automaton allows keeps the
+    /// language: the merged automaton accepts exactly the words where the
+    /// formula holds.
+    #[test]
+    fn merged_automata_agree_with_the_oracle(
+        e in expr(), words in proptest::collection::vec(lasso(), 24),
+    ) {
+        let mut ltl = Ltl::new();
+        let f = ltl.from_expr(&e);
+        let buchi = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap().degeneralize();
+        let merged = dexter_compiler::automata::merge::merged(buchi, &mut ltl, f);
+        for (prefix, cycle) in &words {
+            let w = word(&mut ltl, prefix, cycle);
+            let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();
+            let expected = holds(&e, &letters, prefix.len(), 0);
+            prop_assert_eq!(merged.tgba.accepts(&w), expected, "merged automaton of {}", ltl.display(f));
+        }
     }
 }

@@ -9,7 +9,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use super::{Edge, Tgba, weak};
+use super::{Edge, Tgba, merge, weak};
 use crate::ltl::{Formula, Ltl};
 
 /// Up to this many edges both initial levels are tried.
@@ -50,7 +50,8 @@ impl Tgba {
     /// formula has one with fewer states.
     pub fn to_buchi(&self, ltl: &mut Ltl, formula: Formula) -> Buchi {
         let buchi = self.degeneralize();
-        weak::smaller(&buchi, ltl, formula).unwrap_or(buchi)
+        let buchi = weak::smaller(&buchi, ltl, formula).unwrap_or(buchi);
+        merge::merged(buchi, ltl, formula)
     }
 
     /// The smallest construction over the orders of the acceptance sets

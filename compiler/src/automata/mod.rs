@@ -17,6 +17,7 @@
 pub mod accept;
 pub mod degeneralize;
 pub mod finite;
+pub mod merge;
 pub mod output;
 pub mod product;
 pub mod reduce;

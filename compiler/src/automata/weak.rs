@@ -90,7 +90,7 @@ fn minimal_where(
 impl Tgba {
     /// Whether no run is accepting. The automaton holds only states its
     /// initial state reaches (as the tableau and the product build them).
-    fn is_empty(&self) -> bool {
+    pub(super) fn is_empty(&self) -> bool {
         !self.sccs().accepting.iter().any(|&a| a)
     }
 }

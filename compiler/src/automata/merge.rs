@@ -1,0 +1,74 @@
+//! Merging states of a small Büchi automaton where the formula allows it.
+//! Merging two states (the merged state accepting when either was) only
+//! adds words, so the result is equivalent exactly when it accepts no word
+//! of the formula's negation: one product with the negation's automaton
+//! decides each candidate merge. Pairs are tried in a fixed order and a
+//! merge that holds is kept before the next is tried.
+
+use super::degeneralize::Buchi;
+use super::{Edge, Tgba};
+use crate::ltl::{Formula, Ltl};
+
+/// Merges are tried on automata of at most this many states (each try is
+/// a product with the negation's automaton).
+const MAX_STATES: usize = 12;
+/// The bound on the negation's tableau and on each product.
+const MAX_CHECK_STATES: usize = 10_000;
+
+/// `buchi`, the automaton of `formula`, with every pair of states merged
+/// that can be without changing its language.
+pub fn merged(buchi: Buchi, ltl: &mut Ltl, formula: Formula) -> Buchi {
+    let n = buchi.tgba.states.len();
+    if !(2..=MAX_STATES).contains(&n) {
+        return buchi;
+    }
+    let negation = ltl.not(formula);
+    let Ok(against) = Tgba::from_ltl(ltl, negation, MAX_CHECK_STATES) else { return buchi };
+    let mut current = buchi;
+    let mut keep = 0;
+    while keep < current.tgba.states.len() {
+        let mut merged_any = false;
+        for gone in keep + 1..current.tgba.states.len() {
+            let candidate = quotient(&current, keep, gone);
+            let empty =
+                candidate.tgba.product(&against, ltl, MAX_CHECK_STATES).ok().flatten().map(|p| p.is_empty());
+            if empty == Some(true) {
+                current = candidate;
+                merged_any = true;
+                break;
+            }
+        }
+        if !merged_any {
+            keep += 1;
+        }
+    }
+    current
+}
+
+/// `buchi` with state `gone` merged into `keep` (`keep < gone`, so the
+/// initial state stays 0) and the states after `gone` moved down by one.
+fn quotient(buchi: &Buchi, keep: usize, gone: usize) -> Buchi {
+    let map = |s: usize| match s.cmp(&gone) {
+        std::cmp::Ordering::Less => s,
+        std::cmp::Ordering::Equal => keep,
+        std::cmp::Ordering::Greater => s - 1,
+    };
+    let mut accepting: Vec<bool> = buchi.accepting.clone();
+    accepting[keep] |= accepting[gone];
+    accepting.remove(gone);
+    let mut states = buchi.tgba.states.clone();
+    states.remove(gone);
+    let mut edges: Vec<Edge> = buchi
+        .tgba
+        .edges
+        .iter()
+        .map(|e| Edge { from: map(e.from), label: e.label.clone(), to: map(e.to), acceptance: 0 })
+        .collect();
+    for edge in &mut edges {
+        edge.acceptance = u64::from(accepting[edge.from]);
+    }
+    edges.sort_by(|a, b| (a.from, &a.label, a.to).cmp(&(b.from, &b.label, b.to)));
+    edges.dedup_by(|a, b| (a.from, &a.label, a.to) == (b.from, &b.label, b.to));
+    let tgba = Tgba { states, edges, acceptance_sets: 1, props: buchi.tgba.props.clone() };
+    Buchi { tgba, accepting }
+}
