@@ -29,7 +29,7 @@ pub fn merged(buchi: Buchi, ltl: &mut Ltl, formula: Formula) -> Buchi {
     while keep < current.tgba.states.len() {
         let mut merged_any = false;
         for gone in keep + 1..current.tgba.states.len() {
-            let candidate = quotient(&current, keep, gone);
+            let candidate = quotient(&current, ltl, keep, gone);
             let empty =
                 candidate.tgba.product(&against, ltl, MAX_CHECK_STATES).ok().flatten().map(|p| p.is_empty());
             if empty == Some(true) {
@@ -46,8 +46,9 @@ pub fn merged(buchi: Buchi, ltl: &mut Ltl, formula: Formula) -> Buchi {
 }
 
 /// `buchi` with state `gone` merged into `keep` (`keep < gone`, so the
-/// initial state stays 0) and the states after `gone` moved down by one.
-fn quotient(buchi: &Buchi, keep: usize, gone: usize) -> Buchi {
+/// initial state stays 0; the merged state stands for the disjunction of
+/// both obligations) and the states after `gone` moved down by one.
+fn quotient(buchi: &Buchi, ltl: &mut Ltl, keep: usize, gone: usize) -> Buchi {
     let map = |s: usize| match s.cmp(&gone) {
         std::cmp::Ordering::Less => s,
         std::cmp::Ordering::Equal => keep,
@@ -57,6 +58,7 @@ fn quotient(buchi: &Buchi, keep: usize, gone: usize) -> Buchi {
     accepting[keep] |= accepting[gone];
     accepting.remove(gone);
     let mut states = buchi.tgba.states.clone();
+    states[keep] = ltl.or(states[keep], states[gone]);
     states.remove(gone);
     let mut edges: Vec<Edge> = buchi
         .tgba
