@@ -279,6 +279,23 @@ fn a_mission_of_rules_over_their_own_propositions_is_translated_part_by_part() {
     assert!(tgba.acceptance_sets > sets, "the parts' sets side by side");
 }
 
+/// The first of `words` on which `automaton` and the oracle disagree.
+fn misread(
+    e: &Expr,
+    ltl: &mut Ltl,
+    automaton: &Tgba,
+    words: &[(Vec<u8>, Vec<u8>)],
+) -> Option<(Vec<u8>, Vec<u8>)> {
+    words
+        .iter()
+        .find(|(prefix, cycle)| {
+            let w = word(ltl, prefix, cycle);
+            let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();
+            automaton.accepts(&w) != holds(e, &letters, prefix.len(), 0)
+        })
+        .cloned()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
 
@@ -296,12 +313,7 @@ proptest! {
         let Some(weak) = dexter_compiler::automata::weak::minimal(&tgba.degeneralize(), &mut ltl, f) else {
             return Ok(());
         };
-        for (prefix, cycle) in &words {
-            let w = word(&mut ltl, prefix, cycle);
-            let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();
-            let expected = holds(&e, &letters, prefix.len(), 0);
-            prop_assert_eq!(weak.tgba.accepts(&w), expected, "weak automaton of {}", ltl.display(f));
-        }
+        prop_assert_eq!(misread(&e, &mut ltl, &weak.tgba, &words), None, "weak automaton of {}", ltl.display(f));
         for letter in 0..32u8 {
             let w = word(&mut ltl, &[], &[letter]);
             for state in 0..weak.tgba.states.len() {
@@ -309,6 +321,20 @@ proptest! {
                 prop_assert!(moves <= 1, "state {} of {} reads a letter two ways", state, ltl.display(f));
             }
         }
+    }
+
+    /// Merging Büchi states that the negation's automaton allows keeps the
+    /// language: the merged automaton accepts exactly the words where the
+    /// formula holds.
+    #[test]
+    fn merged_automata_agree_with_the_oracle(
+        e in expr(), words in proptest::collection::vec(lasso(), 24),
+    ) {
+        let mut ltl = Ltl::new();
+        let f = ltl.from_expr(&e);
+        let buchi = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap().degeneralize();
+        let merged = dexter_compiler::automata::merge::merged(buchi, &mut ltl, f);
+        prop_assert_eq!(misread(&e, &mut ltl, &merged.tgba, &words), None, "merged automaton of {}", ltl.display(f));
     }
 }
 
@@ -351,28 +377,5 @@ fn large_automata_agree_with_evaluation_on_random_words() {
             assert_eq!(buchi.tgba.accepts(&w), expected, "Büchi automaton of {text} on {w:?}");
         }
         assert!(answers[0] > 20 && answers[1] > 20, "{text}: answers {answers:?}");
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
-
-    /// Merging Büchi states that the negation's automaton allows keeps the
-    /// language: the merged automaton accepts exactly the words where the
-    /// formula holds.
-    #[test]
-    fn merged_automata_agree_with_the_oracle(
-        e in expr(), words in proptest::collection::vec(lasso(), 24),
-    ) {
-        let mut ltl = Ltl::new();
-        let f = ltl.from_expr(&e);
-        let buchi = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap().degeneralize();
-        let merged = dexter_compiler::automata::merge::merged(buchi, &mut ltl, f);
-        for (prefix, cycle) in &words {
-            let w = word(&mut ltl, prefix, cycle);
-            let letters: Vec<u8> = prefix.iter().chain(cycle).copied().collect();
-            let expected = holds(&e, &letters, prefix.len(), 0);
-            prop_assert_eq!(merged.tgba.accepts(&w), expected, "merged automaton of {}", ltl.display(f));
-        }
     }
 }
