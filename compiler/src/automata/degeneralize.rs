@@ -5,7 +5,8 @@
 //! degeneralisation); useless states are trimmed and the result reduced by
 //! bisimulation and simulation. [`Tgba::to_buchi`] then prefers the
 //! minimal weak deterministic automaton ([`super::weak`]) when the formula
-//! has a smaller one.
+//! has a smaller one, and merges the states of a small automaton that the
+//! formula's negation allows ([`super::merge`]).
 
 use rustc_hash::FxHashMap as HashMap;
 
@@ -47,7 +48,8 @@ pub struct Buchi {
 impl Tgba {
     /// The state-based Büchi automaton of `formula`, whose automaton this
     /// is: degeneralised, or the minimal weak deterministic one when the
-    /// formula has one with fewer states.
+    /// formula has one with fewer states; then, if small, with the states
+    /// merged that the formula's negation allows.
     pub fn to_buchi(&self, ltl: &mut Ltl, formula: Formula) -> Buchi {
         let buchi = self.degeneralize();
         let buchi = weak::smaller(&buchi, ltl, formula).unwrap_or(buchi);
