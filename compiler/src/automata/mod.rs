@@ -327,7 +327,6 @@ impl Tgba {
         let mut parts = product::independent_parts(ltl, initial).into_iter();
         let first = parts.next().unwrap_or(initial);
         let mut whole = Self::tableau(ltl, first, max_states)?;
-        let mut composed = false;
         for part in parts {
             let part = Self::tableau(ltl, part, max_states)?;
             whole = match whole.product(&part, ltl, max_states)? {
@@ -336,13 +335,14 @@ impl Tgba {
                 // builds only the reachable ones.
                 None => return Self::tableau(ltl, initial, max_states),
             };
-            composed = true;
         }
-        // The parts share no proposition and each is trimmed and reduced, so
-        // their product is too (any two runs of the parts make a run of the
-        // product; bisimilar pairs are pairs of bisimilar states): only
-        // simulation, across the parts, may still merge states.
-        Ok(if composed { whole.simulate() } else { whole })
+        // The parts share no proposition and each is trimmed, reduced and
+        // simulated, so their product is too: any two runs of the parts make
+        // a run of the product, and over disjoint propositions and marks a
+        // pair of states simulates another exactly when each part's state
+        // simulates the other's (an edge pair covers another when each edge
+        // does), so simulating the product would merge nothing.
+        Ok(whole)
     }
 
     /// The tableau translation of `initial`, in negation normal form.
