@@ -93,27 +93,20 @@ fn keyed(tgba: &Tgba, work: &mut usize) -> Option<Keyed> {
     let mut by_value: HashMap<&Label, u32> = HashMap::default();
     let mut shared: HashMap<*const Label, u32> = HashMap::default();
     let mut labels: Vec<&Label> = Vec::new();
-    let mut keys: HashMap<(u32, u64), u32> = HashMap::default();
-    let mut key_parts: Vec<(u32, u64)> = Vec::new();
-    let mut key = vec![0u32; tgba.edges.len()];
-    let mut to = vec![0u16; tgba.edges.len()];
-    let mut fill = offsets.clone();
-    for edge in &tgba.edges {
-        let label = *shared.entry(Arc::as_ptr(&edge.label)).or_insert_with(|| {
-            *by_value.entry(&edge.label).or_insert_with(|| {
-                labels.push(&edge.label);
-                labels.len() as u32 - 1
+    let label_of: Vec<u32> = tgba
+        .edges
+        .iter()
+        .map(|edge| {
+            *shared.entry(Arc::as_ptr(&edge.label)).or_insert_with(|| {
+                *by_value.entry(&edge.label).or_insert_with(|| {
+                    labels.push(&edge.label);
+                    labels.len() as u32 - 1
+                })
             })
-        });
-        let id = *keys.entry((label, edge.acceptance)).or_insert_with(|| {
-            key_parts.push((label, edge.acceptance));
-            key_parts.len() as u32 - 1
-        });
-        key[fill[edge.from]] = id;
-        to[fill[edge.from]] = edge.to as u16;
-        fill[edge.from] += 1;
-    }
-    // Labels as bit masks over the automaton's own propositions.
+        })
+        .collect();
+    // Labels as bit masks over the automaton's own propositions, and one id
+    // per mask: labels listing the same literals apart are one label.
     let mut bit: HashMap<u32, u32> = HashMap::default();
     let mut mask = |props: &[u32]| -> Option<u128> {
         props.iter().try_fold(0u128, |m, &p| {
@@ -122,9 +115,32 @@ fn keyed(tgba: &Tgba, work: &mut usize) -> Option<Keyed> {
             (b < 128).then(|| m | 1 << b)
         })
     };
-    let masks: Vec<(u128, u128)> =
-        labels.iter().map(|l| Some((mask(&l.positive)?, mask(&l.negative)?))).collect::<Option<_>>()?;
-    let l = labels.len();
+    let mut by_mask: HashMap<(u128, u128), u32> = HashMap::default();
+    let mut masks: Vec<(u128, u128)> = Vec::new();
+    let mut canonical = Vec::with_capacity(labels.len());
+    for label in &labels {
+        let m = (mask(&label.positive)?, mask(&label.negative)?);
+        canonical.push(*by_mask.entry(m).or_insert_with(|| {
+            masks.push(m);
+            masks.len() as u32 - 1
+        }));
+    }
+    let mut keys: HashMap<(u32, u64), u32> = HashMap::default();
+    let mut key_parts: Vec<(u32, u64)> = Vec::new();
+    let mut key = vec![0u32; tgba.edges.len()];
+    let mut to = vec![0u16; tgba.edges.len()];
+    let mut fill = offsets.clone();
+    for (edge, &label) in tgba.edges.iter().zip(&label_of) {
+        let label = canonical[label as usize];
+        let id = *keys.entry((label, edge.acceptance)).or_insert_with(|| {
+            key_parts.push((label, edge.acceptance));
+            key_parts.len() as u32 - 1
+        });
+        key[fill[edge.from]] = id;
+        to[fill[edge.from]] = edge.to as u16;
+        fill[edge.from] += 1;
+    }
+    let l = masks.len();
     let k = key_parts.len();
     *work += l * l + k;
     if *work > WORK_LIMIT {
@@ -134,11 +150,17 @@ fn keyed(tgba: &Tgba, work: &mut usize) -> Option<Keyed> {
     for (id, &(label, _)) in key_parts.iter().enumerate() {
         keys_of_label[label as usize].push(id as u32);
     }
+    // Labels may share their ids with many mark sets: what comparing those
+    // costs counts too.
     let mut covers: Vec<Vec<u32>> = vec![Vec::new(); k];
     for (weak, &(wp, wn)) in masks.iter().enumerate() {
         for (strong, &(sp, sn)) in masks.iter().enumerate() {
             if wp & !sp != 0 || wn & !sn != 0 {
                 continue;
+            }
+            *work += keys_of_label[weak].len() * keys_of_label[strong].len();
+            if *work > WORK_LIMIT {
+                return None;
             }
             for &a in &keys_of_label[weak] {
                 let marks = key_parts[a as usize].1;
@@ -361,9 +383,9 @@ impl Tgba {
             if class[q] == usize::MAX {
                 let c = representatives.len();
                 representatives.push(q);
-                for (r, slot) in class.iter_mut().enumerate() {
-                    if *slot == usize::MAX && simulates(q, r) && simulates(r, q) {
-                        *slot = c;
+                for r in ones(rows.row(q)) {
+                    if class[r] == usize::MAX && simulates(r, q) {
+                        class[r] = c;
                     }
                 }
             }
@@ -375,7 +397,8 @@ impl Tgba {
                 }
             }
         }
-        // Only classes reached from the initial one through kept edges.
+        // Edges into the classes found; `reachable` then drops the classes
+        // only dropped edges led to.
         let by_source = self.outgoing();
         let mut edges = Vec::new();
         let mut by_key: Vec<(u32, usize)> = Vec::new();
@@ -460,6 +483,7 @@ mod tests {
 
     use super::*;
     use crate::ltl::Ltl;
+    use crate::ltl::eval::Lasso;
 
     /// The greatest simulation by its definition: remove pairs until every
     /// remaining one has each edge matched.
@@ -513,24 +537,61 @@ mod tests {
         }
     }
 
+    fn agrees_with_the_definition(tgba: &Tgba) -> Result<(), TestCaseError> {
+        let n = tgba.states.len();
+        let mut work = 0;
+        let keyed = keyed(tgba, &mut work).unwrap();
+        let rows = simulation(n, &keyed, &mut work).unwrap();
+        let expected = by_definition(tgba);
+        for q in 0..n {
+            for r in 0..n {
+                prop_assert_eq!(rows.holds(q, r), expected[q * n + r], "does {} simulate {}?", r, q);
+            }
+        }
+        Ok(())
+    }
+
+    type Edges = Vec<(usize, usize, u32, u32, u64)>;
+
+    fn edges(most: usize, count: std::ops::Range<usize>) -> impl Strategy<Value = Edges> {
+        prop::collection::vec((0..most, 0..most, 0u32..8, 0u32..8, 0u64..4), count)
+    }
+
+    fn letters() -> impl Strategy<Value = Vec<Vec<u32>>> {
+        prop::collection::vec(prop::collection::vec(0u32..3, 0..3), 1..4)
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(400))]
 
         #[test]
-        fn the_refined_relation_is_the_greatest_simulation(
+        fn the_refined_relation_is_the_greatest_simulation(n in 1usize..8, edges in edges(8, 0..24)) {
+            agrees_with_the_definition(&automaton(n, &edges))?;
+        }
+
+        #[test]
+        fn simulation_keeps_the_language(
             n in 1usize..8,
-            edges in prop::collection::vec((0usize..8, 0usize..8, 0u32..8, 0u32..8, 0u64..4), 0..24),
+            edges in edges(8, 0..24),
+            words in prop::collection::vec((letters(), letters()), 8),
         ) {
             let tgba = automaton(n, &edges);
-            let mut work = 0;
-            let keyed = keyed(&tgba, &mut work).unwrap();
-            let rows = simulation(n, &keyed, &mut work).unwrap();
-            let expected = by_definition(&tgba);
-            for q in 0..n {
-                for r in 0..n {
-                    prop_assert_eq!(rows.holds(q, r), expected[q * n + r], "does {} simulate {}?", r, q);
-                }
+            let reduced = tgba.clone().simulate();
+            prop_assert!(reduced.states.len() <= n);
+            for (prefix, cycle) in words {
+                let word = Lasso { prefix, cycle };
+                prop_assert_eq!(reduced.accepts(&word), tgba.accepts(&word), "on {:?}", word);
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(40))]
+
+        /// Rows of more than one word.
+        #[test]
+        fn the_relation_holds_past_one_word_of_states(n in 60usize..140, edges in edges(140, 100..400)) {
+            agrees_with_the_definition(&automaton(n, &edges))?;
         }
     }
 }
