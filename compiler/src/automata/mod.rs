@@ -387,6 +387,20 @@ impl Tgba {
         sets_mask(self.acceptance_sets)
     }
 
+    /// Where each state's edges start once edges are grouped by source:
+    /// state `q`'s are `offsets[q]..offsets[q + 1]`, in the order of `edges`.
+    pub(crate) fn source_offsets(&self) -> Vec<usize> {
+        let n = self.states.len();
+        let mut offsets = vec![0usize; n + 1];
+        for edge in &self.edges {
+            offsets[edge.from + 1] += 1;
+        }
+        for state in 0..n {
+            offsets[state + 1] += offsets[state];
+        }
+        offsets
+    }
+
     /// Each state's outgoing edges, in the order of `edges`.
     pub(crate) fn outgoing(&self) -> Vec<Vec<&Edge>> {
         let mut by_source: Vec<Vec<&Edge>> = vec![Vec::new(); self.states.len()];

@@ -46,13 +46,7 @@ impl Tgba {
         // Every state's edges as (label id, marks, target, edge), side by
         // side, in (label, marks) order, so a signature comes out sorted
         // but for runs of edges that differ only in their target.
-        let mut offsets = vec![0usize; n + 1];
-        for edge in &self.edges {
-            offsets[edge.from + 1] += 1;
-        }
-        for state in 0..n {
-            offsets[state + 1] += offsets[state];
-        }
+        let offsets = self.source_offsets();
         let mut out = vec![(0u32, 0u64, 0usize, 0usize); self.edges.len()];
         let mut fill = offsets.clone();
         for (i, edge) in self.edges.iter().enumerate() {

@@ -80,14 +80,7 @@ struct Keyed {
 /// The keys of `tgba`'s edges, or `None` when the labels use more than 128
 /// propositions or the key pairs to compare pass the work limit.
 fn keyed(tgba: &Tgba, work: &mut usize) -> Option<Keyed> {
-    let n = tgba.states.len();
-    let mut offsets = vec![0usize; n + 1];
-    for edge in &tgba.edges {
-        offsets[edge.from + 1] += 1;
-    }
-    for state in 0..n {
-        offsets[state + 1] += offsets[state];
-    }
+    let offsets = tgba.source_offsets();
     // Labels by id: edges mostly share their labels, so each shared label
     // is hashed by value once.
     let mut by_value: HashMap<&Label, u32> = HashMap::default();
