@@ -338,6 +338,24 @@ proptest! {
     }
 }
 
+/// The paper's mission formula: seven response rules over twelve
+/// propositions, in four independent parts.
+const PAPER_FORMULA: &str = "(G F exp) & G(insp & (fire -> F ext) & (hm -> F res) & ((hm & fire) -> F(res & F ext))) \
+    & G((lf & sf) -> F(ext_sf & F ext_lf)) & G((shm & mhm) -> F(res_shm & F res_mhm))";
+
+/// Too large for the simulation once degeneralised, the paper's formula
+/// is as small as the order of its acceptance sets makes it: counted part
+/// by part, 512 states, where the order of the formula gives 608 and
+/// LTL2BA 576.
+#[test]
+fn the_papers_formula_degeneralises_in_the_order_its_parts_predict() {
+    let mut ltl = Ltl::new();
+    let f = ltl.parse(PAPER_FORMULA).unwrap();
+    let tgba = Tgba::from_ltl(&mut ltl, f, 50_000).unwrap();
+    assert_eq!((tgba.states.len(), tgba.acceptance_sets), (128, 8));
+    assert_eq!(tgba.to_buchi(&mut ltl, f).tgba.states.len(), 512);
+}
+
 /// Automata large enough for the reductions' size limits to matter (the
 /// Büchi automata of these were too large to simulate before their
 /// redundant edges were left out) agree with the store's evaluation on
@@ -348,6 +366,7 @@ fn large_automata_agree_with_evaluation_on_random_words() {
         "(GFp1 | FGp2) & (GFp2 | FGp3) & (GFp3 | FGp4) & (GFp4 | FGp5) & (GFp5 | FGp6) & (GFp6 | FGp7)",
         "(G F exp) & G(insp & (fire -> F ext) & (hm -> F res) & ((hm & fire) -> F(res & F ext))) \
          & G((lf & sf) -> F(ext_sf & F ext_lf))",
+        PAPER_FORMULA,
     ];
     let mut seed = 0x2545_f491_4f6c_dd1du64;
     let mut random = move |below: u64| {
@@ -363,7 +382,7 @@ fn large_automata_agree_with_evaluation_on_random_words() {
         let buchi = tgba.to_buchi(&mut ltl, f);
         let props = ltl.prop_names().len() as u32;
         let mut answers = [0usize; 2];
-        for _ in 0..400 {
+        for _ in 0..800 {
             let odds: Vec<u64> = (0..props).map(|_| [1, 5, 9][random(3) as usize]).collect();
             let (prefix_len, cycle_len) = (random(4), 1 + random(4));
             let mut letters: Vec<Vec<u32>> = (0..prefix_len + cycle_len)

@@ -7,8 +7,13 @@
 //! minimal weak deterministic automaton ([`super::weak`]) when the formula
 //! has a smaller one, and merges the states of a small automaton that the
 //! formula's negation allows ([`super::merge`]).
+//!
+//! The order the levels count the sets in decides which states need
+//! copies. A small automaton's orders are all tried; for a product of
+//! independent parts, [`block_order`] predicts a good one from the parts
+//! alone.
 
-use rustc_hash::FxHashMap as HashMap;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use super::{Edge, Tgba, merge, weak};
 use crate::ltl::{Formula, Ltl};
@@ -64,7 +69,8 @@ impl Tgba {
     /// alone, to spare half the work (on the benchmark's large automata it
     /// is never the larger).
     pub fn degeneralize(&self) -> Buchi {
-        let mut best = self.degeneralize_levels();
+        let identity: Vec<usize> = (0..self.acceptance_sets).collect();
+        let mut best = self.degeneralize_levels(&identity);
         if self.acceptance_sets > 1
             && self.acceptance_sets <= MAX_ORDERED_SETS
             && self.edges.len() <= ORDERS_UP_TO
@@ -75,7 +81,7 @@ impl Tgba {
                 if best.tgba.states.len() <= self.states.len() {
                     break;
                 }
-                let buchi = self.with_sets_in(&order).degeneralize_levels();
+                let buchi = self.degeneralize_levels(&order);
                 if buchi.tgba.states.len() < best.tgba.states.len() {
                     best = buchi;
                 }
@@ -84,27 +90,19 @@ impl Tgba {
         best
     }
 
-    /// The automaton with acceptance set `order[i]` renumbered `i`.
-    fn with_sets_in(&self, order: &[usize]) -> Tgba {
-        let mut tgba = self.clone();
-        for edge in &mut tgba.edges {
-            edge.acceptance =
-                order.iter().enumerate().fold(0, |m, (i, &set)| m | (edge.acceptance >> set & 1) << i);
-        }
-        tgba
-    }
-
     /// The smaller of the constructions from the bottom and the top level.
-    fn degeneralize_levels(&self) -> Buchi {
-        let low = self.degeneralize_from(0);
+    fn degeneralize_levels(&self, order: &[usize]) -> Buchi {
+        let low = self.degeneralize_from(order, 0);
         if self.acceptance_sets == 0 || self.edges.len() > BOTH_LEVELS_UP_TO {
             return low;
         }
-        let high = self.degeneralize_from(self.acceptance_sets);
+        let high = self.degeneralize_from(order, self.acceptance_sets);
         if high.tgba.states.len() <= low.tgba.states.len() { high } else { low }
     }
 
-    fn degeneralize_from(&self, initial_level: usize) -> Buchi {
+    /// The construction counting the sets in `order`, the initial state at
+    /// `initial_level`.
+    fn degeneralize_from(&self, order: &[usize], initial_level: usize) -> Buchi {
         let n = self.acceptance_sets;
         // The initial level changes no run's acceptance; starting at the
         // top (as if acceptance had just been seen) often makes the initial
@@ -132,11 +130,7 @@ impl Tgba {
                 } else if info.of[state] != target && first_level[edge.to].is_some() {
                     first_level[edge.to].unwrap_or(0)
                 } else {
-                    let mut next = if level == n { 0 } else { level };
-                    while next < n && edge.acceptance >> next & 1 == 1 {
-                        next += 1;
-                    }
-                    next
+                    advance(order, edge.acceptance, if level == n { 0 } else { level })
                 };
                 first_level[edge.to].get_or_insert(next);
                 let key = (edge.to, next);
@@ -172,6 +166,132 @@ impl Tgba {
         }
         Buchi { tgba, accepting }
     }
+}
+
+/// The level after an edge with `marks` from `level`: past every set of
+/// `order` from there on that the edge is in.
+fn advance(order: &[usize], marks: u64, mut level: usize) -> usize {
+    while level < order.len() && marks >> order[level] & 1 == 1 {
+        level += 1;
+    }
+    level
+}
+
+/// What one part of a product adds to the (state, level) pairs of the
+/// product's construction when its sets are counted as one block of the
+/// levels. Over independent parts the levels reach a part's block on any
+/// of its edges (the step that completes the block before), and while the
+/// levels are in it only its own marks move them, whatever the other parts
+/// do; so the product has about `pairs` times the other parts' states at
+/// these levels, and, if the block is last, `completing` times them at the
+/// top level.
+#[derive(Clone, Copy, Debug)]
+struct BlockCost {
+    /// Pairs (state, level below the block's end) reached from any edge.
+    pairs: usize,
+    /// States on which the block is completed.
+    completing: usize,
+}
+
+impl Tgba {
+    /// The cost of this automaton's sets, counted in `order`, as one block
+    /// of a product's levels (states outside accepting components keep no
+    /// level, as in the construction).
+    fn block_cost(&self, order: &[usize]) -> BlockCost {
+        let info = self.sccs();
+        let n = order.len();
+        let by_source = self.outgoing();
+        let in_accepting = |state: usize| info.accepting[info.of[state]];
+        let mut seen: HashSet<(usize, usize)> = HashSet::default();
+        let mut completing: HashSet<usize> = HashSet::default();
+        let mut queue: Vec<(usize, usize)> = Vec::new();
+        let mut reach = |to: usize, level: usize, queue: &mut Vec<(usize, usize)>| {
+            if level == n {
+                completing.insert(to);
+            } else if seen.insert((to, level)) {
+                queue.push((to, level));
+            }
+        };
+        for edge in self.edges.iter().filter(|e| in_accepting(e.to)) {
+            reach(edge.to, advance(order, edge.acceptance, 0), &mut queue);
+        }
+        while let Some((state, level)) = queue.pop() {
+            for edge in by_source[state].iter().filter(|e| in_accepting(e.to)) {
+                reach(edge.to, advance(order, edge.acceptance, level), &mut queue);
+            }
+        }
+        BlockCost { pairs: seen.len(), completing: completing.len() }
+    }
+
+    /// The automaton with acceptance set `order[i]` renumbered `i`.
+    pub(super) fn with_sets_in(mut self, order: &[usize]) -> Tgba {
+        for edge in &mut self.edges {
+            edge.acceptance =
+                order.iter().enumerate().fold(0, |m, (i, &set)| m | (edge.acceptance >> set & 1) << i);
+        }
+        self
+    }
+}
+
+/// An order for the acceptance sets of the product of some parts, and
+/// about how many (state, level) pairs per product state its construction
+/// makes.
+pub(super) struct BlockOrder {
+    pub(super) sets: Vec<usize>,
+    pub(super) copies: f64,
+}
+
+/// The order of the acceptance sets of the product of `parts` (composed in
+/// this order, so part `j`'s sets follow those of the parts before it)
+/// that [`BlockCost`] predicts the fewest pairs for: each part's sets
+/// together, in the order of fewest pairs (all orders are tried up to
+/// [`MAX_ORDERED_SETS`] sets), and last the part whose top-level copies
+/// cost the least relative to its size.
+pub(super) fn block_order(parts: &[Tgba]) -> BlockOrder {
+    /// A part's sets in its best order, and in its best order to be last.
+    struct Choice {
+        offset: usize,
+        states: usize,
+        inner: (Vec<usize>, BlockCost),
+        last: (Vec<usize>, BlockCost),
+    }
+    let mut offset = 0;
+    let mut fixed = Vec::new();
+    let mut choices = Vec::new();
+    for part in parts {
+        let n = part.acceptance_sets;
+        let info = part.sccs();
+        let states = (0..part.states.len()).filter(|&s| info.accepting[info.of[s]]).count();
+        let candidates = if n <= MAX_ORDERED_SETS { orders(n) } else { vec![(0..n).collect()] };
+        let costed: Vec<(Vec<usize>, BlockCost)> =
+            candidates.into_iter().map(|order| (order.clone(), part.block_cost(&order))).collect();
+        let inner = costed.iter().min_by_key(|(_, c)| (c.pairs, c.completing));
+        // Fewer completing states first among equals: on the benchmark,
+        // the reduction then merges more of the top-level copies.
+        let last = costed.iter().min_by_key(|(_, c)| (c.pairs + c.completing, c.completing));
+        match (inner, last) {
+            (Some(inner), Some(last)) if n > 0 && states > 0 => {
+                choices.push(Choice { offset, states, inner: inner.clone(), last: last.clone() })
+            }
+            _ => fixed.extend(offset..offset + n),
+        }
+        offset += n;
+    }
+    // What being last adds, in copies of the product's states.
+    let extra =
+        |c: &Choice| (c.last.1.pairs + c.last.1.completing - c.inner.1.pairs) as f64 / c.states as f64;
+    let last = (0..choices.len()).min_by(|&a, &b| extra(&choices[a]).total_cmp(&extra(&choices[b])));
+    let mut sets = fixed;
+    let mut copies = 0.0;
+    for choice in choices.iter().enumerate().filter(|&(k, _)| Some(k) != last).map(|(_, c)| c) {
+        sets.extend(choice.inner.0.iter().map(|&set| choice.offset + set));
+        copies += choice.inner.1.pairs as f64 / choice.states as f64;
+    }
+    if let Some(choice) = last.map(|k| &choices[k]) {
+        sets.extend(choice.last.0.iter().map(|&set| choice.offset + set));
+        copies += (choice.last.1.pairs + choice.last.1.completing) as f64 / choice.states as f64;
+    }
+    BlockOrder { sets, copies }
 }
 
 /// For each of one state's edges, the earlier siblings with the same

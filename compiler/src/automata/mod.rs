@@ -324,17 +324,31 @@ impl Tgba {
     pub fn from_ltl(ltl: &mut Ltl, f: Formula, max_states: usize) -> Result<Tgba, TranslationError> {
         let initial = ltl.nnf(f);
         let initial = ltl.simplify(initial);
-        let mut parts = product::independent_parts(ltl, initial).into_iter();
-        let first = parts.next().unwrap_or(initial);
-        let mut whole = Self::tableau(ltl, first, max_states)?;
-        for part in parts {
-            let part = Self::tableau(ltl, part, max_states)?;
-            whole = match whole.product(&part, ltl, max_states)? {
+        let formulas = product::independent_parts(ltl, initial);
+        if formulas.len() < 2 {
+            return Self::tableau(ltl, initial, max_states);
+        }
+        let parts: Vec<Tgba> = formulas
+            .into_iter()
+            .map(|part| Self::tableau(ltl, part, max_states))
+            .collect::<Result<_, _>>()?;
+        let mut whole = parts[0].clone();
+        for part in &parts[1..] {
+            whole = match whole.product(part, ltl, max_states)? {
                 Some(product) => product,
                 // The bound counts every pair of edges; the joint tableau
                 // builds only the reachable ones.
                 None => return Self::tableau(ltl, initial, max_states),
             };
+        }
+        // Where the simulation will not reach the Büchi automaton, the
+        // order of the sets decides its size, and the parts predict a good
+        // one (the paper's formula: 512 states against 608). Where it will,
+        // the prediction, which counts copies before any merging, can do
+        // worse than the formula's order (dexter.ltl line 7: 74 against 66).
+        let order = degeneralize::block_order(&parts);
+        if whole.edges.len() as f64 * order.copies > simulate::MAX_EDGES as f64 {
+            whole = whole.with_sets_in(&order.sets);
         }
         // The parts share no proposition and each is trimmed, reduced and
         // simulated, so their product is too: any two runs of the parts make

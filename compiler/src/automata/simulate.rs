@@ -30,7 +30,7 @@ const WORK_LIMIT: usize = 20_000_000;
 /// anyway, and finding their keys alone takes milliseconds: the paper's
 /// mission formula, 608 states and 135 840 edges once degeneralised, would
 /// go from 608 to 252 states but take 130 ms more.
-const MAX_EDGES: usize = 50_000;
+pub(super) const MAX_EDGES: usize = 50_000;
 
 /// The most states simulated (targets are stored in 16 bits).
 const MAX_STATES: usize = 1 << 14;
