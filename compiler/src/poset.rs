@@ -9,19 +9,25 @@
 //! they ask for.
 //!
 //! How they are found, on the formula's automaton read on finite words
-//! ([`FiniteWords`]): a breadth-first search over the letters done and the
-//! states reached finds the minimal multisets of subtasks some order of
-//! which is accepted (doing more is never needed, so supersets are
-//! dropped, and so are runs that only come back to states a smaller
-//! multiset reached, which is what the paper's pruning of self-loops and
-//! empty edges achieves). For each multiset the accepted orders are
-//! searched; each one no R-poset found so far allows is relaxed from its
-//! total order to the weakest precedences whose every linear extension is
-//! still accepted: the extensions are searched (a search state is the set
-//! of subtasks placed and the automaton states reached) and each rejected
-//! one adds the order of the first adjacent pair it swapped, as the
-//! paper's swap test does. Exclusion pairs are pairs whose labels cannot
-//! hold together in any state a run may reach. Propositions are automaton indices, so
+//! ([`FiniteWords`]): a breadth-first search over words, a node being the
+//! letters done and the automaton states reached, finds the multisets of
+//! subtasks some order of which is accepted: the smallest, and those of up
+//! to [`Limits::extra_subtasks`] more subtasks met on the way, since doing
+//! more can free orders. A word is not grown once accepted, nor once it
+//! comes back to states a prefix of it reached (the word without the
+//! detour does as well), which is what the paper's simple paths and its
+//! pruning of self-loops and empty edges achieve. For each multiset the
+//! accepted orders are searched; each one no R-poset found so far allows
+//! is relaxed from its total order to the weakest precedences whose every
+//! linear extension is still accepted: the extensions are searched (a
+//! search state is the set of subtasks placed and the automaton states
+//! reached) and each rejected one adds the order of the first adjacent
+//! pair it swapped, as the paper's swap test does. Exclusion pairs are
+//! pairs whose labels cannot hold together in any state a run may reach.
+//! An R-poset is dropped when another asks for some of its subtasks with
+//! no order or exclusion it lacks: every plan for it is one for the other.
+//! So every accepted word (within the bounds) does the subtasks of some
+//! R-poset in an order it allows. Propositions are automaton indices, so
 //! matching is by whole symbol, and every choice is in a fixed order.
 //!
 //! A mission is not co-safe as a whole. `G F x` is read as "at least once
@@ -31,7 +37,7 @@
 //! live state and no part needs a step of "some other task" (otherwise
 //! the parts are solved together).
 
-use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
+use rustc_hash::FxHashSet as HashSet;
 
 use crate::automata::finite::FiniteWords;
 use crate::automata::{Tgba, TranslationError};
@@ -48,11 +54,16 @@ pub struct Limits {
     pub states: usize,
     /// Nodes of one search (paths, or the extensions of one word).
     pub search: usize,
+    /// How many more subtasks than the fewest a part needs an R-poset of
+    /// it may have: doing more can free orders (a second `inspect` lets
+    /// what waits for the first start before the second is due), and
+    /// past a few more it seldom does.
+    pub extra_subtasks: usize,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { subtasks: 16, posets: 16, states: 20_000, search: 200_000 }
+        Limits { subtasks: 16, posets: 16, states: 20_000, search: 200_000, extra_subtasks: 2 }
     }
 }
 
@@ -214,8 +225,10 @@ fn independent_groups(ltl: &Ltl, conjuncts: &[Formula]) -> Vec<Vec<usize>> {
     groups
 }
 
-/// The R-posets of one part: the minimal sets of subtasks some order of
-/// which is accepted, and for each a cover of its accepted orders.
+/// The R-posets of one part: for each set of subtasks some order of which
+/// is accepted (the minimal sets, and the larger ones reached on the way
+/// that may allow more orders), a cover of its accepted orders; then the
+/// R-posets another one dominates are dropped.
 fn part_posets(
     fw: &FiniteWords,
     limits: &Limits,
@@ -229,7 +242,6 @@ fn part_posets(
         return Ok(vec![RPoset::default()]);
     }
     let letters = alphabet(fw);
-    let contents = minimal_contents(fw, &letters, limits, bounds);
     let word_of = |counts: &[u8]| -> Vec<Vec<u32>> {
         counts
             .iter()
@@ -238,25 +250,26 @@ fn part_posets(
             .collect()
     };
     let mut posets: Vec<RPoset> = Vec::new();
-    for counts in &contents {
+    let mut too_long = None;
+    let mut cover_bounds = Vec::new();
+    // Whether a set's R-posets include one with no order and no exclusion,
+    // which every larger set's R-posets are then dominated by.
+    let free = |counts: &[u8]| -> bool {
         let word = word_of(counts);
         if word.len() > MAX_SUBTASKS {
-            return Err(PosetError::TooManySubtasks(word.len()));
+            too_long.get_or_insert(word.len());
+            return false;
         }
-        // Doing a letter's propositions one by one, when that works, is
-        // always preferred to doing them at one instant.
-        let split: Vec<Vec<u32>> = word
-            .iter()
-            .flat_map(|l| if l.len() > 1 { l.iter().map(|&p| vec![p]).collect() } else { vec![l.clone()] })
-            .collect();
-        if split.len() > word.len()
-            && split.len() <= MAX_SUBTASKS
-            && !cover(fw, &split, limits, bounds, true).is_empty()
-        {
-            continue;
-        }
-        posets.extend(cover(fw, &word, limits, bounds, false));
+        let found = cover(fw, &word, limits, &mut cover_bounds);
+        let free = found.iter().any(|p| p.precedence.is_empty() && p.exclusion.is_empty());
+        posets.extend(found);
+        free
+    };
+    contents(fw, &letters, limits, bounds, free);
+    if let Some(len) = too_long {
+        return Err(PosetError::TooManySubtasks(len));
     }
+    bounds.extend(cover_bounds);
     let dominated: Vec<bool> = (0..posets.len())
         .map(|i| (0..posets.len()).any(|j| j != i && posets[j].dominates(&posets[i], j < i)))
         .collect();
@@ -281,63 +294,91 @@ fn alphabet(fw: &FiniteWords) -> Vec<Vec<u32>> {
 }
 
 /// The multisets of letters (counts by letter) that some accepted word
-/// has, and no smaller one: a breadth-first search by size over pairs of
-/// letters done and automaton states reached. A pair is dropped when a
-/// smaller multiset reached the same states, or when it already holds a
-/// multiset found.
-fn minimal_contents(
+/// has, each told to `found` as it is met (smaller ones first): a
+/// breadth-first search by size over words, a node being the letters done
+/// and the automaton states reached. A node is dropped when the same
+/// letters already reached the same states, when its own word came back
+/// to states an earlier prefix of it reached (the word without the detour
+/// is accepted whenever this one is, and its R-posets fit inside this
+/// one's), or when it holds a multiset `found` called free (one whose
+/// R-posets dominate those of every larger one). An accepted node is not
+/// grown further (its word's R-posets fit inside any longer one); a node
+/// not yet accepted is, even past a multiset found: doing more may allow
+/// orders the smaller set does not.
+fn contents(
     fw: &FiniteWords,
     letters: &[Vec<u32>],
     limits: &Limits,
     bounds: &mut Vec<Bound>,
-) -> Vec<Vec<u8>> {
+    mut found: impl FnMut(&[u8]) -> bool,
+) {
+    /// Letters done, and the states reached after each prefix of the word.
+    struct Node {
+        counts: Vec<u8>,
+        path: Vec<Vec<usize>>,
+    }
     let within = |small: &[u8], big: &[u8]| small.iter().zip(big).all(|(s, b)| s <= b);
-    let mut layer: Vec<(Vec<u8>, Vec<usize>)> = vec![(vec![0; letters.len()], fw.initial())];
-    let mut found: Vec<Vec<u8>> = Vec::new();
-    let mut reached: HashMap<Vec<usize>, Vec<Vec<u8>>> = HashMap::default();
+    let mut layer = vec![Node { counts: vec![0; letters.len()], path: vec![fw.initial()] }];
+    let mut free: Vec<Vec<u8>> = Vec::new();
+    let mut reached: HashSet<(Vec<u8>, Vec<usize>)> = HashSet::default();
     let mut nodes = 0usize;
-    for _size in 0..limits.subtasks {
+    let mut fewest = None;
+    let mut tell = |accepted: &mut Vec<Vec<u8>>, free: &mut Vec<Vec<u8>>| {
+        accepted.sort();
+        accepted.dedup();
+        for counts in accepted.drain(..) {
+            if !free.iter().any(|f| within(f, &counts)) && found(&counts) {
+                free.push(counts);
+            }
+        }
+    };
+    for size in 1..=limits.subtasks {
+        if fewest.is_some_and(|fewest| size > fewest + limits.extra_subtasks) {
+            return;
+        }
         let mut next = Vec::new();
         let mut accepted = Vec::new();
-        for (counts, states) in &layer {
+        for node in &layer {
+            let states = node.path.last().expect("a path starts at the initial states");
             for (l, letter) in letters.iter().enumerate() {
-                let mut grown = counts.clone();
+                let mut grown = node.counts.clone();
                 grown[l] = grown[l].saturating_add(1);
-                if found.iter().any(|f| within(f, &grown)) {
+                if free.iter().any(|f| within(f, &grown)) {
                     continue;
                 }
                 let after = fw.step(states, letter);
-                if after.is_empty() || (letter.len() > 1 && split_reaches(fw, states, letter, &after)) {
+                if after.is_empty()
+                    || node.path.contains(&after)
+                    || (letter.len() > 1 && split_reaches(fw, states, letter, &after))
+                    || !reached.insert((grown.clone(), after.clone()))
+                {
                     continue;
                 }
-                let before = reached.entry(after.clone()).or_default();
-                if before.iter().any(|c| within(c, &grown)) {
-                    continue;
-                }
-                before.push(grown.clone());
                 nodes += 1;
                 if nodes > limits.search {
                     bounds.push(Bound::Search(limits.search));
-                    found.extend(accepted);
-                    return found;
+                    tell(&mut accepted, &mut free);
+                    return;
                 }
                 if fw.any_final(&after) {
                     accepted.push(grown);
                 } else {
-                    next.push((grown, after));
+                    let mut path = node.path.clone();
+                    path.push(after);
+                    next.push(Node { counts: grown, path });
                 }
             }
         }
-        accepted.sort();
-        accepted.dedup();
-        found.extend(accepted);
+        if !accepted.is_empty() {
+            fewest.get_or_insert(size);
+        }
+        tell(&mut accepted, &mut free);
         layer = next;
         if layer.is_empty() {
-            return found;
+            return;
         }
     }
     bounds.push(Bound::Subtasks(limits.subtasks));
-    found
 }
 
 /// Whether doing `letter`'s propositions one at a time, in some order,
@@ -379,14 +420,8 @@ fn permutations(items: &[u32]) -> Vec<Vec<u32>> {
 
 /// R-posets whose orders together are every accepted order of `word`'s
 /// letters: each accepted order that none found so far allows is relaxed
-/// to a new one. With `first`, stops at the first accepted order.
-fn cover(
-    fw: &FiniteWords,
-    word: &[Vec<u32>],
-    limits: &Limits,
-    bounds: &mut Vec<Bound>,
-    first: bool,
-) -> Vec<RPoset> {
+/// to a new one.
+fn cover(fw: &FiniteWords, word: &[Vec<u32>], limits: &Limits, bounds: &mut Vec<Bound>) -> Vec<RPoset> {
     let k = word.len();
     let full = if k == 64 { u64::MAX } else { (1u64 << k) - 1 };
     let mut posets: Vec<RPoset> = Vec::new();
@@ -433,7 +468,7 @@ fn cover(
                     // No precedence: it allows every order, nothing is left.
                     let unordered = relaxed.precedence.is_empty();
                     posets.push(relaxed);
-                    if first || unordered {
+                    if unordered {
                         return posets;
                     }
                 }
@@ -671,18 +706,70 @@ impl RPoset {
         self.positions(word).is_some_and(|at| self.precedence.iter().all(|&(a, b)| at[a] < at[b]))
     }
 
-    /// Whether `self` asks for no more than `other` of the same subtasks;
-    /// on a tie the earlier one (`earlier`) wins.
+    /// Whether every plan for `other` is one for `self` once the subtasks
+    /// `self` does not have are left out: `self`'s subtasks are some of
+    /// `other`'s with no order or exclusion `other` lacks, under some
+    /// matching of equal subtasks (all are tried up to
+    /// [`MATCHINGS`], else only the one in order). Between equal R-posets
+    /// the earlier one (`earlier`) wins.
     fn dominates(&self, other: &RPoset, earlier: bool) -> bool {
-        if self.subtasks != other.subtasks {
+        if self == other {
+            return earlier;
+        }
+        // For each of `self`'s subtasks, the places in `other` it may take.
+        let places: Vec<Vec<usize>> = self
+            .subtasks
+            .iter()
+            .map(|letter| (0..other.subtasks.len()).filter(|&i| other.subtasks[i] == *letter).collect())
+            .collect();
+        if places.iter().any(Vec::is_empty) {
             return false;
         }
         let (mine, theirs) = (self.ancestors(), other.ancestors());
-        let weaker = mine.iter().zip(&theirs).all(|(m, t)| m & !t == 0)
-            && self.exclusion.iter().all(|p| other.exclusion.contains(p));
-        weaker && (self != other || earlier)
+        let fits = |at: &[usize]| {
+            mine.iter().enumerate().all(|(j, &m)| bits(m).all(|i| theirs[at[j]] >> at[i] & 1 == 1))
+                && self
+                    .exclusion
+                    .iter()
+                    .all(|&(a, b)| other.exclusion.contains(&(at[a].min(at[b]), at[a].max(at[b]))))
+        };
+        let mut budget = MATCHINGS;
+        let mut at = Vec::with_capacity(self.subtasks.len());
+        let mut used = vec![false; other.subtasks.len()];
+        fn search(
+            places: &[Vec<usize>],
+            at: &mut Vec<usize>,
+            used: &mut [bool],
+            budget: &mut usize,
+            fits: &dyn Fn(&[usize]) -> bool,
+        ) -> bool {
+            let Some(options) = places.get(at.len()) else {
+                *budget = budget.saturating_sub(1);
+                return fits(at);
+            };
+            for &i in options {
+                if used[i] {
+                    continue;
+                }
+                used[i] = true;
+                at.push(i);
+                if search(places, at, used, budget, fits) {
+                    return true;
+                }
+                at.pop();
+                used[i] = false;
+                if *budget == 0 {
+                    return false;
+                }
+            }
+            false
+        }
+        search(&places, &mut at, &mut used, &mut budget, &fits)
     }
 }
+
+/// The most matchings of equal subtasks [`RPoset::dominates`] tries.
+const MATCHINGS: usize = 720;
 
 /// The R-posets of a whole mission: its nominal part, each rule's response
 /// with the nominal part, and each pair of rules whose responses share a

@@ -5,10 +5,9 @@
 //! - every order of an R-poset's subtasks that keeps its precedences is
 //!   accepted (soundness);
 //! - every accepted word does the subtasks of some R-poset, several
-//!   subtasks perhaps in one letter (no way of meeting the formula is
-//!   missed);
-//! - every accepted word doing exactly an R-poset's subtasks respects the
-//!   orders of one R-poset of those subtasks;
+//!   subtasks perhaps in one letter, in an order that R-poset allows, other
+//!   letters perhaps between them (no way of meeting the formula is missed,
+//!   nor an order of doing it);
 //! - no accepted word does an exclusive pair in one letter (with or
 //!   without other propositions).
 
@@ -105,33 +104,38 @@ fn extensions(p: &RPoset) -> Vec<Vec<usize>> {
 }
 
 /// Whether the poset's subtasks can be put on positions of `word`, each
-/// inside its letter (several in one letter if their union fits).
-fn done_by(p: &RPoset, word: &[Vec<u32>]) -> bool {
-    fn go(p: &RPoset, word: &[Vec<u32>], i: usize, used: &mut Vec<Vec<u32>>) -> bool {
-        if i == p.subtasks.len() {
-            return true;
+/// inside its letter (several in one letter if their union fits), and,
+/// with `ordered`, no subtask after one that must start after it.
+fn done_by(p: &RPoset, word: &[Vec<u32>], ordered: bool) -> bool {
+    struct Search<'a> {
+        p: &'a RPoset,
+        word: &'a [Vec<u32>],
+        ordered: bool,
+        used: Vec<Vec<u32>>,
+        at: Vec<usize>,
+    }
+    fn go(s: &mut Search, i: usize) -> bool {
+        if i == s.p.subtasks.len() {
+            return !s.ordered || s.p.precedence.iter().all(|&(a, b)| s.at[a] <= s.at[b]);
         }
-        for at in 0..word.len() {
-            let mut union = used[at].clone();
-            union.extend(&p.subtasks[i]);
+        for at in 0..s.word.len() {
+            let mut union = s.used[at].clone();
+            union.extend(&s.p.subtasks[i]);
             union.sort_unstable();
             union.dedup();
-            if union.iter().all(|x| word[at].contains(x)) {
-                let saved = std::mem::replace(&mut used[at], union);
-                if go(p, word, i + 1, used) {
+            if union.iter().all(|x| s.word[at].contains(x)) {
+                let saved = std::mem::replace(&mut s.used[at], union);
+                s.at[i] = at;
+                if go(s, i + 1) {
                     return true;
                 }
-                used[at] = saved;
+                s.used[at] = saved;
             }
         }
         false
     }
-    go(p, word, 0, &mut vec![Vec::new(); word.len()])
-}
-
-fn sorted(mut letters: Vec<Vec<u32>>) -> Vec<Vec<u32>> {
-    letters.sort();
-    letters
+    let used = vec![Vec::new(); word.len()];
+    go(&mut Search { p, word, ordered, used, at: vec![0; p.subtasks.len()] }, 0)
 }
 
 fn check(text: &str) -> Result<(), TestCaseError> {
@@ -165,19 +169,10 @@ fn check(text: &str) -> Result<(), TestCaseError> {
             continue;
         }
         prop_assert!(
-            set.posets.iter().any(|p| done_by(p, &word)),
-            "{text}: accepted {word:?} does the subtasks of no R-poset in {:?}",
+            set.posets.iter().any(|p| done_by(p, &word, true)),
+            "{text}: accepted {word:?} does the subtasks of no R-poset in {:?} in an order it allows",
             set.posets
         );
-        let content = sorted(word.clone());
-        let same: Vec<&RPoset> =
-            set.posets.iter().filter(|p| sorted(p.subtasks.clone()) == content).collect();
-        if !same.is_empty() {
-            prop_assert!(
-                same.iter().any(|p| p.allows(&word)),
-                "{text}: accepted {word:?} respects no R-poset of its subtasks: {same:?}"
-            );
-        }
         for p in &set.posets {
             for &(a, b) in &p.exclusion {
                 let mut both: Vec<u32> = p.subtasks[a].iter().chain(&p.subtasks[b]).copied().collect();
@@ -200,6 +195,19 @@ proptest! {
     }
 }
 
+/// Formulas where doing more frees the order: the R-poset of the larger
+/// set is needed for some accepted words.
+#[test]
+fn larger_sets_with_fewer_orders_are_kept() {
+    for text in [
+        "(!b U a & F b) | (F a & F b & F c)",
+        "F (a & F b) | (F b & F (c & F a))",
+        "(!a U b & F a) | (F (a & F c) & F b)",
+    ] {
+        check(text).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
 #[test]
 fn known_formulas_have_the_expected_rposets() {
     let cases: &[(&str, &str)] = &[
@@ -213,6 +221,9 @@ fn known_formulas_have_the_expected_rposets() {
         ("a U b", "b"),
         ("true", ""),
         ("F a & G !a", "none"),
+        ("(!b U a & F b) | (F a & F b & F c)", "b, a; a<b | b, a, c"),
+        // A second `i` lets `r` start before `c` is done.
+        ("(!r U i) & F r & G (c -> F i) & F c", "r, i, c; i<r; c<i | r, i, i, c; i<r; c<i"),
     ];
     for (text, expected) in cases {
         let mut ltl = Ltl::new();
