@@ -9,7 +9,7 @@
 //!   accept the word exactly when it holds (the Büchi automaton is the
 //!   minimal weak deterministic one when that is smaller).
 
-use dexter_compiler::automata::Tgba;
+use dexter_compiler::automata::{Negation, Tgba};
 use dexter_compiler::ltl::eval::Lasso;
 use dexter_compiler::ltl::{BinaryOp, Expr, ExprKind, Ltl, Node, UnaryOp};
 use proptest::prelude::*;
@@ -310,7 +310,7 @@ proptest! {
         let mut ltl = Ltl::new();
         let f = ltl.from_expr(&e);
         let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
-        let Some(weak) = dexter_compiler::automata::weak::minimal(&tgba.degeneralize(), &mut ltl, f) else {
+        let Some(weak) = dexter_compiler::automata::weak::minimal(&tgba.degeneralize(), &mut ltl, &mut Negation::of(f)) else {
             return Ok(());
         };
         prop_assert_eq!(misread(&e, &mut ltl, &weak.tgba, &words), None, "weak automaton of {}", ltl.display(f));
@@ -333,7 +333,7 @@ proptest! {
         let mut ltl = Ltl::new();
         let f = ltl.from_expr(&e);
         let buchi = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap().degeneralize();
-        let merged = dexter_compiler::automata::merge::merged(buchi, &mut ltl, f);
+        let merged = dexter_compiler::automata::merge::merged(buchi, &mut ltl, &mut Negation::of(f));
         prop_assert_eq!(misread(&e, &mut ltl, &merged.tgba, &words), None, "merged automaton of {}", ltl.display(f));
     }
 }

@@ -15,7 +15,7 @@
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
-use super::{Edge, Tgba, merge, weak};
+use super::{Edge, Negation, Tgba, merge, weak};
 use crate::ltl::{Formula, Ltl};
 
 /// Up to this many edges both initial levels are tried.
@@ -57,8 +57,9 @@ impl Tgba {
     /// merged that the formula's negation allows.
     pub fn to_buchi(&self, ltl: &mut Ltl, formula: Formula) -> Buchi {
         let buchi = self.degeneralize();
-        let buchi = weak::smaller(&buchi, ltl, formula).unwrap_or(buchi);
-        merge::merged(buchi, ltl, formula)
+        let mut negation = Negation::of(formula);
+        let buchi = weak::smaller(&buchi, ltl, &mut negation).unwrap_or(buchi);
+        merge::merged(buchi, ltl, &mut negation)
     }
 
     /// The smallest construction over the orders of the acceptance sets

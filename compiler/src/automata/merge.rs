@@ -6,24 +6,21 @@
 //! merge that holds is kept before the next is tried.
 
 use super::degeneralize::Buchi;
-use super::{Edge, Tgba};
-use crate::ltl::{Formula, Ltl};
+use super::{CHECK_STATES, Edge, Negation, Tgba};
+use crate::ltl::Ltl;
 
 /// Merges are tried on automata of at most this many states (each try is
 /// a product with the negation's automaton).
 const MAX_STATES: usize = 12;
-/// The bound on the negation's tableau and on each product.
-const MAX_CHECK_STATES: usize = 10_000;
 
-/// `buchi`, the automaton of `formula`, with every pair of states merged
-/// that can be without changing its language.
-pub fn merged(buchi: Buchi, ltl: &mut Ltl, formula: Formula) -> Buchi {
+/// `buchi`, the automaton of `negation`'s formula, with every pair of
+/// states merged that can be without changing its language.
+pub fn merged(buchi: Buchi, ltl: &mut Ltl, negation: &mut Negation) -> Buchi {
     let n = buchi.tgba.states.len();
     if !(2..=MAX_STATES).contains(&n) {
         return buchi;
     }
-    let negation = ltl.not(formula);
-    let Ok(against) = Tgba::from_ltl(ltl, negation, MAX_CHECK_STATES) else { return buchi };
+    let Some(against) = negation.automaton(ltl) else { return buchi };
     let mut current = buchi;
     let mut keep = 0;
     while keep < current.tgba.states.len() {
@@ -31,7 +28,7 @@ pub fn merged(buchi: Buchi, ltl: &mut Ltl, formula: Formula) -> Buchi {
         for gone in keep + 1..current.tgba.states.len() {
             let candidate = quotient(&current, ltl, keep, gone);
             let empty =
-                candidate.tgba.product(&against, ltl, MAX_CHECK_STATES).ok().flatten().map(|p| p.is_empty());
+                candidate.tgba.product(against, ltl, CHECK_STATES).ok().flatten().map(|p| p.is_empty());
             if empty == Some(true) {
                 current = candidate;
                 merged_any = true;
@@ -64,11 +61,11 @@ fn quotient(buchi: &Buchi, ltl: &mut Ltl, keep: usize, gone: usize) -> Buchi {
         .tgba
         .edges
         .iter()
-        .map(|e| Edge { from: map(e.from), label: e.label.clone(), to: map(e.to), acceptance: 0 })
+        .map(|e| {
+            let from = map(e.from);
+            Edge { from, label: e.label.clone(), to: map(e.to), acceptance: u64::from(accepting[from]) }
+        })
         .collect();
-    for edge in &mut edges {
-        edge.acceptance = u64::from(accepting[edge.from]);
-    }
     edges.sort_by(|a, b| (a.from, &a.label, a.to).cmp(&(b.from, &b.label, b.to)));
     edges.dedup_by(|a, b| (a.from, &a.label, a.to) == (b.from, &b.label, b.to));
     let tgba = Tgba { states, edges, acceptance_sets: 1, props: buchi.tgba.props.clone() };

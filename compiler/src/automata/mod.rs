@@ -49,7 +49,9 @@ impl Label {
     }
 
     /// The positive and negative propositions as bit sets, when all are
-    /// below 64.
+    /// below 64: degeneralisation's fast test of one label implying
+    /// another. (The simulation numbers an automaton's own propositions
+    /// instead, to reach 128 whatever their store indices.)
     pub(crate) fn masks(&self) -> Option<(u64, u64)> {
         let mask = |props: &[u32]| props.iter().try_fold(0u64, |m, &p| (p < 64).then(|| m | 1 << p));
         Some((mask(&self.positive)?, mask(&self.negative)?))
@@ -422,6 +424,40 @@ impl Tgba {
             by_source[edge.from].push(edge);
         }
         by_source
+    }
+}
+
+/// The bound on the negation's tableau and on each product of the
+/// language checks ([`weak`], [`merge`]).
+pub(crate) const CHECK_STATES: usize = 10_000;
+
+/// The automaton of a formula's negation, translated the first time a
+/// language check asks for it, so the checks of one translation share it.
+pub struct Negation {
+    formula: Formula,
+    automaton: Option<Option<Tgba>>,
+}
+
+impl Negation {
+    /// For the checks of `formula`'s automata (the negation is not built yet).
+    pub fn of(formula: Formula) -> Negation {
+        Negation { formula, automaton: None }
+    }
+
+    /// The formula itself (not its negation).
+    pub fn formula(&self) -> Formula {
+        self.formula
+    }
+
+    /// The negation's automaton; `None` when it passes [`CHECK_STATES`].
+    pub(crate) fn automaton(&mut self, ltl: &mut Ltl) -> Option<&Tgba> {
+        let formula = self.formula;
+        self.automaton
+            .get_or_insert_with(|| {
+                let negation = ltl.not(formula);
+                Tgba::from_ltl(ltl, negation, CHECK_STATES).ok()
+            })
+            .as_ref()
     }
 }
 

@@ -23,16 +23,14 @@ use rustc_hash::FxHashMap as HashMap;
 
 use super::accept::tarjan;
 use super::degeneralize::Buchi;
-use super::{Edge, Label, Tgba};
-use crate::ltl::{Formula, Ltl};
+use super::{CHECK_STATES, Edge, Label, Negation, Tgba};
+use crate::ltl::Ltl;
 
 /// Beyond these sizes the construction is not tried: the subset
 /// automaton reads every letter of the propositions on its labels.
 const MAX_STATES: usize = 128;
 const MAX_PROPOSITIONS: usize = 8;
 const MAX_SUBSETS: usize = 256;
-/// The bound on the negation's tableau in the equivalence check.
-const MAX_CHECK_STATES: usize = 10_000;
 
 /// The deterministic automaton over the subsets of a Büchi automaton's
 /// states: `next[s][letter]`, with letters as bit sets over `props`.
@@ -47,22 +45,22 @@ struct Subsets {
 /// The minimal weak deterministic Büchi automaton equivalent to `buchi`,
 /// the automaton of `formula`, when there is one with fewer states and it
 /// is small enough to build; `None` otherwise.
-pub fn smaller(buchi: &Buchi, ltl: &mut Ltl, formula: Formula) -> Option<Buchi> {
+pub fn smaller(buchi: &Buchi, ltl: &mut Ltl, negation: &mut Negation) -> Option<Buchi> {
     // Only a smaller one is checked: the check costs most.
-    minimal_where(buchi, ltl, formula, |minimal| minimal.tgba.states.len() < buchi.tgba.states.len())
+    minimal_where(buchi, ltl, negation, |minimal| minimal.tgba.states.len() < buchi.tgba.states.len())
 }
 
 /// The minimal weak deterministic Büchi automaton equivalent to `buchi`,
 /// the automaton of `formula`, when there is one and it is small enough to
 /// build.
-pub fn minimal(buchi: &Buchi, ltl: &mut Ltl, formula: Formula) -> Option<Buchi> {
-    minimal_where(buchi, ltl, formula, |_| true)
+pub fn minimal(buchi: &Buchi, ltl: &mut Ltl, negation: &mut Negation) -> Option<Buchi> {
+    minimal_where(buchi, ltl, negation, |_| true)
 }
 
 fn minimal_where(
     buchi: &Buchi,
     ltl: &mut Ltl,
-    formula: Formula,
+    negation: &mut Negation,
     wanted: impl Fn(&Buchi) -> bool,
 ) -> Option<Buchi> {
     let automaton = &buchi.tgba;
@@ -77,12 +75,13 @@ fn minimal_where(
     }
     // For a syntactic obligation the construction is exact (Dax et al.);
     // debug builds check that too.
+    let formula = negation.formula();
     let normal = ltl.nnf(formula);
     let syntactic = ltl.is_syntactic_obligation(normal);
     if syntactic && !cfg!(debug_assertions) {
         return Some(minimal);
     }
-    let equivalent = subsets.equivalent(automaton, &colour, ltl, formula);
+    let equivalent = subsets.equivalent(automaton, &colour, ltl, negation);
     debug_assert!(!syntactic || equivalent != Some(false), "{}", ltl.display(formula));
     (syntactic || equivalent == Some(true)).then_some(minimal)
 }
@@ -246,16 +245,15 @@ impl Subsets {
         automaton: &Tgba,
         colour: &[usize],
         ltl: &mut Ltl,
-        formula: Formula,
+        negation: &mut Negation,
     ) -> Option<bool> {
         let odd = self.to_tgba(automaton, ltl, |s| !colour[s].is_multiple_of(2));
-        if !automaton.product(&odd, ltl, MAX_CHECK_STATES).ok()??.is_empty() {
+        if !automaton.product(&odd, ltl, CHECK_STATES).ok()??.is_empty() {
             return Some(false);
         }
         let even = self.to_tgba(automaton, ltl, |s| colour[s].is_multiple_of(2));
-        let negation = ltl.not(formula);
-        let against = Tgba::from_ltl(ltl, negation, MAX_CHECK_STATES).ok()?;
-        Some(even.product(&against, ltl, MAX_CHECK_STATES).ok()??.is_empty())
+        let against = negation.automaton(ltl)?;
+        Some(even.product(against, ltl, CHECK_STATES).ok()??.is_empty())
     }
 
     /// The subset automaton as a TGBA with one acceptance set, the edges
@@ -403,7 +401,7 @@ mod tests {
         let mut ltl = Ltl::new();
         let f = ltl.parse(text).unwrap();
         let tgba = Tgba::from_ltl(&mut ltl, f, 10_000).unwrap();
-        smaller(&tgba.degeneralize(), &mut ltl, f)
+        smaller(&tgba.degeneralize(), &mut ltl, &mut Negation::of(f))
     }
 
     /// No letter meets two labels of one state's edges.
