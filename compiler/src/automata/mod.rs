@@ -368,6 +368,9 @@ impl Tgba {
         let mut states = vec![initial];
         let mut index: HashMap<Formula, usize> = HashMap::from_iter([(initial, 0)]);
         let mut edges = Vec::new();
+        // Equal labels share one allocation, which a product's cache of
+        // label conjunctions (by address) then finds again.
+        let mut labels: HashMap<Label, Arc<Label>> = HashMap::default();
         let mut at = 0;
         while at < states.len() {
             let terms = translator.expand(states[at])?;
@@ -384,7 +387,8 @@ impl Tgba {
                         states.len() - 1
                     }
                 };
-                let label = Arc::new(Label { positive: term.positive, negative: term.negative });
+                let label = Label { positive: term.positive, negative: term.negative };
+                let label = labels.entry(label).or_insert_with_key(|label| Arc::new(label.clone())).clone();
                 edges.push(Edge { from: at, label, to, acceptance: !term.postponed });
             }
             at += 1;
