@@ -37,7 +37,7 @@
 //! live state and no part needs a step of "some other task" (otherwise
 //! the parts are solved together).
 
-use rustc_hash::FxHashSet as HashSet;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::automata::finite::FiniteWords;
 use crate::automata::{Tgba, TranslationError};
@@ -254,10 +254,13 @@ fn part_posets(
     let mut cover_bounds = Vec::new();
     // Whether a set's R-posets include one with no order and no exclusion,
     // which every larger set's R-posets are then dominated by.
-    let free = |counts: &[u8]| -> bool {
+    let free = |counts: &[u8], larger: bool| -> bool {
         let word = word_of(counts);
         if word.len() > MAX_SUBTASKS {
-            too_long.get_or_insert(word.len());
+            // A larger set than one found is only a choice more.
+            if !larger {
+                too_long.get_or_insert(word.len());
+            }
             return false;
         }
         let found = cover(fw, &word, limits, &mut cover_bounds);
@@ -270,8 +273,14 @@ fn part_posets(
         return Err(PosetError::TooManySubtasks(len));
     }
     bounds.extend(cover_bounds);
+    // Of two that dominate each other (equal, or equal but for which of
+    // two equal subtasks comes first), the earlier stays.
     let dominated: Vec<bool> = (0..posets.len())
-        .map(|i| (0..posets.len()).any(|j| j != i && posets[j].dominates(&posets[i], j < i)))
+        .map(|i| {
+            (0..posets.len()).any(|j| {
+                j != i && posets[j].dominates(&posets[i]) && (j < i || !posets[i].dominates(&posets[j]))
+            })
+        })
         .collect();
     let mut kept: Vec<RPoset> =
         posets.into_iter().zip(dominated).filter(|(_, d)| !d).map(|(p, _)| p).collect();
@@ -294,85 +303,102 @@ fn alphabet(fw: &FiniteWords) -> Vec<Vec<u32>> {
 }
 
 /// The multisets of letters (counts by letter) that some accepted word
-/// has, each told to `found` as it is met (smaller ones first): a
-/// breadth-first search by size over words, a node being the letters done
-/// and the automaton states reached. A node is dropped when the same
-/// letters already reached the same states, when its own word came back
-/// to states an earlier prefix of it reached (the word without the detour
-/// is accepted whenever this one is, and its R-posets fit inside this
-/// one's), or when it holds a multiset `found` called free (one whose
-/// R-posets dominate those of every larger one). An accepted node is not
-/// grown further (its word's R-posets fit inside any longer one); a node
-/// not yet accepted is, even past a multiset found: doing more may allow
-/// orders the smaller set does not.
+/// has, each told to `found` as it is met (smaller ones first, with whether
+/// it holds one told before): a breadth-first search by size over words, a
+/// node being the letters done and the automaton states reached. Words
+/// meeting in one node are searched on together. A word is dropped when it
+/// comes back to states every word of its node passed through (the word
+/// without the detour is accepted whenever this one is, and its R-posets
+/// fit inside this one's), when it holds a multiset `found` called free
+/// (one whose R-posets dominate those of every larger one), or when it
+/// holds a multiset told before and has more than
+/// [`Limits::extra_subtasks`] letters more. An accepted word is not grown
+/// further (its R-posets fit inside any longer one's); a word not yet
+/// accepted is, even past a multiset told: doing more may allow orders the
+/// smaller set does not.
 fn contents(
     fw: &FiniteWords,
     letters: &[Vec<u32>],
     limits: &Limits,
     bounds: &mut Vec<Bound>,
-    mut found: impl FnMut(&[u8]) -> bool,
+    mut found: impl FnMut(&[u8], bool) -> bool,
 ) {
-    /// Letters done, and the states reached after each prefix of the word.
     struct Node {
         counts: Vec<u8>,
-        path: Vec<Vec<usize>>,
+        states: Vec<usize>,
+        /// The state sets every word of the node reached after some
+        /// prefix, its last states among them.
+        passed: Vec<Vec<usize>>,
     }
     let within = |small: &[u8], big: &[u8]| small.iter().zip(big).all(|(s, b)| s <= b);
-    let mut layer = vec![Node { counts: vec![0; letters.len()], path: vec![fw.initial()] }];
+    let initial = fw.initial();
+    let mut layer =
+        vec![Node { counts: vec![0; letters.len()], passed: vec![initial.clone()], states: initial }];
     let mut free: Vec<Vec<u8>> = Vec::new();
-    let mut reached: HashSet<(Vec<u8>, Vec<usize>)> = HashSet::default();
+    // Every multiset told, with its size.
+    type Told = Vec<(Vec<u8>, usize)>;
+    let mut told: Told = Vec::new();
     let mut nodes = 0usize;
-    let mut fewest = None;
-    let mut tell = |accepted: &mut Vec<Vec<u8>>, free: &mut Vec<Vec<u8>>| {
+    let mut tell = |accepted: &mut Vec<Vec<u8>>, free: &mut Vec<Vec<u8>>, told: &mut Told, size: usize| {
         accepted.sort();
         accepted.dedup();
         for counts in accepted.drain(..) {
-            if !free.iter().any(|f| within(f, &counts)) && found(&counts) {
+            let larger = told.iter().any(|(t, _)| within(t, &counts));
+            told.push((counts.clone(), size));
+            if !free.iter().any(|f| within(f, &counts)) && found(&counts, larger) {
                 free.push(counts);
             }
         }
     };
     for size in 1..=limits.subtasks {
-        if fewest.is_some_and(|fewest| size > fewest + limits.extra_subtasks) {
-            return;
-        }
-        let mut next = Vec::new();
+        let mut next: Vec<Node> = Vec::new();
+        let mut index: HashMap<(Vec<u8>, Vec<usize>), usize> = HashMap::default();
         let mut accepted = Vec::new();
         for node in &layer {
-            let states = node.path.last().expect("a path starts at the initial states");
             for (l, letter) in letters.iter().enumerate() {
                 let mut grown = node.counts.clone();
                 grown[l] = grown[l].saturating_add(1);
-                if free.iter().any(|f| within(f, &grown)) {
-                    continue;
-                }
-                let after = fw.step(states, letter);
-                if after.is_empty()
-                    || node.path.contains(&after)
-                    || (letter.len() > 1 && split_reaches(fw, states, letter, &after))
-                    || !reached.insert((grown.clone(), after.clone()))
+                if free.iter().any(|f| within(f, &grown))
+                    || told
+                        .iter()
+                        .any(|(t, n)| size > n.saturating_add(limits.extra_subtasks) && within(t, &grown))
                 {
                     continue;
                 }
-                nodes += 1;
-                if nodes > limits.search {
-                    bounds.push(Bound::Search(limits.search));
-                    tell(&mut accepted, &mut free);
-                    return;
+                let after = fw.step(&node.states, letter);
+                if after.is_empty()
+                    || node.passed.contains(&after)
+                    || (letter.len() > 1 && split_reaches(fw, &node.states, letter, &after))
+                {
+                    continue;
                 }
                 if fw.any_final(&after) {
                     accepted.push(grown);
-                } else {
-                    let mut path = node.path.clone();
-                    path.push(after);
-                    next.push(Node { counts: grown, path });
+                    continue;
+                }
+                match index.entry((grown, after)) {
+                    std::collections::hash_map::Entry::Occupied(entry) => {
+                        let other = &mut next[*entry.get()];
+                        let states = other.states.clone();
+                        other.passed.retain(|set| *set == states || node.passed.contains(set));
+                    }
+                    std::collections::hash_map::Entry::Vacant(entry) => {
+                        nodes += 1;
+                        if nodes > limits.search {
+                            bounds.push(Bound::Search(limits.search));
+                            tell(&mut accepted, &mut free, &mut told, size);
+                            return;
+                        }
+                        let (counts, states) = entry.key().clone();
+                        let mut passed = node.passed.clone();
+                        passed.push(states.clone());
+                        entry.insert(next.len());
+                        next.push(Node { counts, states, passed });
+                    }
                 }
             }
         }
-        if !accepted.is_empty() {
-            fewest.get_or_insert(size);
-        }
-        tell(&mut accepted, &mut free);
+        tell(&mut accepted, &mut free, &mut told, size);
         layer = next;
         if layer.is_empty() {
             return;
@@ -383,7 +409,7 @@ fn contents(
 
 /// Whether doing `letter`'s propositions one at a time, in some order,
 /// reaches at least the states doing them at once reaches: then the letter
-/// is never needed here (splits are preferred anyway). Orders are tried
+/// is never needed here. Orders are tried
 /// for letters of up to four propositions; longer ones only as listed.
 fn split_reaches(fw: &FiniteWords, states: &[usize], letter: &[u32], together: &[usize]) -> bool {
     let mut orders: Vec<Vec<u32>> = vec![letter.to_vec()];
@@ -709,12 +735,16 @@ impl RPoset {
     /// Whether every plan for `other` is one for `self` once the subtasks
     /// `self` does not have are left out: `self`'s subtasks are some of
     /// `other`'s with no order or exclusion `other` lacks, under some
-    /// matching of equal subtasks (all are tried up to
-    /// [`MATCHINGS`], else only the one in order). Between equal R-posets
-    /// the earlier one (`earlier`) wins.
-    fn dominates(&self, other: &RPoset, earlier: bool) -> bool {
-        if self == other {
-            return earlier;
+    /// matching of equal subtasks (searched within [`MATCHINGS`] steps).
+    fn dominates(&self, other: &RPoset) -> bool {
+        // Both are canonical (subtasks sorted): a merge walk tells whether
+        // `self`'s subtasks are a sub-multiset of `other`'s.
+        let mut rest = other.subtasks.iter().peekable();
+        for letter in &self.subtasks {
+            while rest.next_if(|l| *l < letter).is_some() {}
+            if rest.next_if(|l| *l == letter).is_none() {
+                return false;
+            }
         }
         // For each of `self`'s subtasks, the places in `other` it may take.
         let places: Vec<Vec<usize>> = self
@@ -722,9 +752,6 @@ impl RPoset {
             .iter()
             .map(|letter| (0..other.subtasks.len()).filter(|&i| other.subtasks[i] == *letter).collect())
             .collect();
-        if places.iter().any(Vec::is_empty) {
-            return false;
-        }
         let (mine, theirs) = (self.ancestors(), other.ancestors());
         let fits = |at: &[usize]| {
             mine.iter().enumerate().all(|(j, &m)| bits(m).all(|i| theirs[at[j]] >> at[i] & 1 == 1))
@@ -733,43 +760,39 @@ impl RPoset {
                     .iter()
                     .all(|&(a, b)| other.exclusion.contains(&(at[a].min(at[b]), at[a].max(at[b]))))
         };
-        let mut budget = MATCHINGS;
-        let mut at = Vec::with_capacity(self.subtasks.len());
-        let mut used = vec![false; other.subtasks.len()];
         fn search(
             places: &[Vec<usize>],
             at: &mut Vec<usize>,
             used: &mut [bool],
-            budget: &mut usize,
+            steps: &mut usize,
             fits: &dyn Fn(&[usize]) -> bool,
         ) -> bool {
             let Some(options) = places.get(at.len()) else {
-                *budget = budget.saturating_sub(1);
                 return fits(at);
             };
             for &i in options {
-                if used[i] {
+                if used[i] || *steps == 0 {
                     continue;
                 }
+                *steps -= 1;
                 used[i] = true;
                 at.push(i);
-                if search(places, at, used, budget, fits) {
+                if search(places, at, used, steps, fits) {
                     return true;
                 }
                 at.pop();
                 used[i] = false;
-                if *budget == 0 {
-                    return false;
-                }
             }
             false
         }
-        search(&places, &mut at, &mut used, &mut budget, &fits)
+        let mut steps = MATCHINGS;
+        let mut used = vec![false; other.subtasks.len()];
+        search(&places, &mut Vec::with_capacity(places.len()), &mut used, &mut steps, &fits)
     }
 }
 
-/// The most matchings of equal subtasks [`RPoset::dominates`] tries.
-const MATCHINGS: usize = 720;
+/// The most steps [`RPoset::dominates`] takes matching equal subtasks.
+const MATCHINGS: usize = 2_000;
 
 /// The R-posets of a whole mission: its nominal part, each rule's response
 /// with the nominal part, and each pair of rules whose responses share a

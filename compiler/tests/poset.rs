@@ -222,6 +222,9 @@ fn known_formulas_have_the_expected_rposets() {
         ("true", ""),
         ("F a & G !a", "none"),
         ("(!b U a & F b) | (F a & F b & F c)", "b, a; a<b | b, a, c"),
+        // A larger minimal set beside a smaller one is still found.
+        ("F c | (F a & F b & F d & F e)", "c | a, b, d, e"),
+        ("F c | F (a & F (b & F (d & F e)))", "c | a, b, d, e; a<b; b<d; d<e"),
         // A second `i` lets `r` start before `c` is done.
         ("(!r U i) & F r & G (c -> F i) & F c", "r, i, c; i<r; c<i | r, i, i, c; i<r; c<i"),
     ];

@@ -196,8 +196,10 @@ struct BlockCost {
 
 impl Tgba {
     /// The cost of this automaton's sets, counted in `order`, as one block
-    /// of a product's levels (states outside accepting components keep no
-    /// level, as in the construction).
+    /// of a product's levels. An estimate: states outside accepting
+    /// components keep no level, as in the construction, but an edge into
+    /// another accepting component moves the levels here, where the
+    /// construction gives its target the level it was first given.
     fn block_cost(&self, order: &[usize]) -> BlockCost {
         let info = self.sccs();
         let n = order.len();

@@ -348,9 +348,13 @@ impl Tgba {
         // one (the paper's formula: 512 states against 608). Where it will,
         // the prediction, which counts copies before any merging, can do
         // worse than the formula's order (dexter.ltl line 7: 74 against 66).
-        let order = degeneralize::block_order(&parts);
-        if whole.edges.len() as f64 * order.copies > simulate::MAX_EDGES as f64 {
-            whole = whole.with_sets_in(&order.sets);
+        // (A Büchi automaton has at most one copy of an edge per level.)
+        let levels = whole.acceptance_sets + 1;
+        if whole.edges.len().saturating_mul(levels) > simulate::MAX_EDGES {
+            let order = degeneralize::block_order(&parts);
+            if whole.edges.len() as f64 * order.copies > simulate::MAX_EDGES as f64 {
+                whole = whole.with_sets_in(&order.sets);
+            }
         }
         // The parts share no proposition and each is trimmed, reduced and
         // simulated, so their product is too: any two runs of the parts make
