@@ -275,12 +275,10 @@ fn part_posets(
     bounds.extend(cover_bounds);
     // Of two that dominate each other (equal, or equal but for which of
     // two equal subtasks comes first), the earlier stays.
+    let ancestors: Vec<Vec<u64>> = posets.iter().map(RPoset::ancestors).collect();
+    let dominates = |j: usize, i: usize| posets[j].dominates(&ancestors[j], &posets[i], &ancestors[i]);
     let dominated: Vec<bool> = (0..posets.len())
-        .map(|i| {
-            (0..posets.len()).any(|j| {
-                j != i && posets[j].dominates(&posets[i]) && (j < i || !posets[i].dominates(&posets[j]))
-            })
-        })
+        .map(|i| (0..posets.len()).any(|j| j != i && dominates(j, i) && (j < i || !dominates(i, j))))
         .collect();
     let mut kept: Vec<RPoset> =
         posets.into_iter().zip(dominated).filter(|(_, d)| !d).map(|(p, _)| p).collect();
@@ -331,6 +329,7 @@ fn contents(
         passed: Vec<Vec<usize>>,
     }
     let within = |small: &[u8], big: &[u8]| small.iter().zip(big).all(|(s, b)| s <= b);
+    let splits: Vec<Vec<Vec<u32>>> = letters.iter().map(|l| split_orders(l)).collect();
     let initial = fw.initial();
     let mut layer =
         vec![Node { counts: vec![0; letters.len()], passed: vec![initial.clone()], states: initial }];
@@ -368,7 +367,7 @@ fn contents(
                 let after = fw.step(&node.states, letter);
                 if after.is_empty()
                     || node.passed.contains(&after)
-                    || (letter.len() > 1 && split_reaches(fw, &node.states, letter, &after))
+                    || split_reaches(fw, &node.states, &splits[l], &after)
                 {
                     continue;
                 }
@@ -407,15 +406,21 @@ fn contents(
     bounds.push(Bound::Subtasks(limits.subtasks));
 }
 
-/// Whether doing `letter`'s propositions one at a time, in some order,
-/// reaches at least the states doing them at once reaches: then the letter
-/// is never needed here. Orders are tried
-/// for letters of up to four propositions; longer ones only as listed.
-fn split_reaches(fw: &FiniteWords, states: &[usize], letter: &[u32], together: &[usize]) -> bool {
-    let mut orders: Vec<Vec<u32>> = vec![letter.to_vec()];
-    if letter.len() <= 4 {
-        orders = permutations(letter);
+/// The orders [`split_reaches`] tries doing a letter's propositions in:
+/// all of them for letters of up to four propositions, else the letter's
+/// own; none for a letter of one.
+fn split_orders(letter: &[u32]) -> Vec<Vec<u32>> {
+    match letter.len() {
+        0 | 1 => Vec::new(),
+        2..=4 => permutations(letter),
+        _ => vec![letter.to_vec()],
     }
+}
+
+/// Whether doing a letter's propositions one at a time, in one of `orders`
+/// ([`split_orders`]), reaches at least the states doing them at once
+/// reaches: then the letter is never needed here.
+fn split_reaches(fw: &FiniteWords, states: &[usize], orders: &[Vec<u32>], together: &[usize]) -> bool {
     orders.iter().any(|order| {
         let mut now = states.to_vec();
         for &p in order {
@@ -736,7 +741,8 @@ impl RPoset {
     /// `self` does not have are left out: `self`'s subtasks are some of
     /// `other`'s with no order or exclusion `other` lacks, under some
     /// matching of equal subtasks (searched within [`MATCHINGS`] steps).
-    fn dominates(&self, other: &RPoset) -> bool {
+    /// `mine` and `theirs` are the two R-posets' [`RPoset::ancestors`].
+    fn dominates(&self, mine: &[u64], other: &RPoset, theirs: &[u64]) -> bool {
         // Both are canonical (subtasks sorted): a merge walk tells whether
         // `self`'s subtasks are a sub-multiset of `other`'s.
         let mut rest = other.subtasks.iter().peekable();
@@ -752,7 +758,6 @@ impl RPoset {
             .iter()
             .map(|letter| (0..other.subtasks.len()).filter(|&i| other.subtasks[i] == *letter).collect())
             .collect();
-        let (mine, theirs) = (self.ancestors(), other.ancestors());
         let fits = |at: &[usize]| {
             mine.iter().enumerate().all(|(j, &m)| bits(m).all(|i| theirs[at[j]] >> at[i] & 1 == 1))
                 && self
