@@ -12,8 +12,11 @@ use super::accept::backward_closure;
 #[derive(Clone, Debug)]
 pub struct FiniteWords {
     pub tgba: Tgba,
-    /// Edge indices by source state.
+    /// Indices of the edges to live states, by source state.
     out: Vec<Vec<usize>>,
+    /// Each edge's label as bit sets (positive, negative), when every
+    /// proposition is below 64: `step` is the R-posets' inner loop.
+    masks: Option<Vec<(u64, u64)>>,
     pub final_states: Vec<bool>,
     pub live: Vec<bool>,
     /// Live and reachable from the initial state through live states.
@@ -23,13 +26,16 @@ pub struct FiniteWords {
 impl FiniteWords {
     pub fn new(tgba: Tgba) -> Self {
         let n = tgba.states.len();
-        let mut out = vec![Vec::new(); n];
-        for (index, edge) in tgba.edges.iter().enumerate() {
-            out[edge.from].push(index);
-        }
         let final_states = empty_forever(&tgba);
         // Live: final, or an edge to a live state.
         let live = backward_closure(final_states.clone(), tgba.edges.iter().map(|e| (e.from, e.to)));
+        let mut out = vec![Vec::new(); n];
+        for (index, edge) in tgba.edges.iter().enumerate() {
+            if live[edge.to] {
+                out[edge.from].push(index);
+            }
+        }
+        let masks = tgba.edges.iter().map(|e| e.label.masks()).collect();
         let mut reachable = vec![false; n];
         let mut stack: Vec<usize> = Vec::new();
         if live.first().copied().unwrap_or(false) {
@@ -39,13 +45,13 @@ impl FiniteWords {
         while let Some(state) = stack.pop() {
             for &e in &out[state] {
                 let to = tgba.edges[e].to;
-                if live[to] && !reachable[to] {
+                if !reachable[to] {
                     reachable[to] = true;
                     stack.push(to);
                 }
             }
         }
-        FiniteWords { tgba, out, final_states, live, reachable }
+        FiniteWords { tgba, out, masks, final_states, live, reachable }
     }
 
     /// Whether some run can read a letter holding at least `letter`'s
@@ -66,11 +72,16 @@ impl FiniteWords {
     /// The live states after reading `letter` (sorted proposition indices)
     /// from any of `states`.
     pub fn step(&self, states: &[usize], letter: &[u32]) -> Vec<usize> {
+        let bits = letter.iter().try_fold(0u64, |m, &p| (p < 64).then(|| m | 1 << p));
+        let holds = |e: usize| match (&self.masks, bits) {
+            (Some(masks), Some(letter)) => masks[e].0 & !letter == 0 && masks[e].1 & letter == 0,
+            _ => self.tgba.edges[e].label.holds(letter),
+        };
         let mut next: Vec<usize> = states
             .iter()
-            .flat_map(|&s| self.out[s].iter().map(|&e| &self.tgba.edges[e]))
-            .filter(|e| self.live[e.to] && e.label.holds(letter))
-            .map(|e| e.to)
+            .flat_map(|&s| self.out[s].iter().copied())
+            .filter(|&e| holds(e))
+            .map(|e| self.tgba.edges[e].to)
             .collect();
         next.sort_unstable();
         next.dedup();
