@@ -11,12 +11,12 @@
 //! How they are found, on the formula's automaton read on finite words
 //! ([`FiniteWords`]): a breadth-first search over words, a node being the
 //! letters done and the automaton states reached, finds the multisets of
-//! subtasks some order of which is accepted: the smallest, and those of up
-//! to [`Limits::extra_subtasks`] more subtasks met on the way, since doing
-//! more can free orders. A word is not grown once accepted, nor once it
-//! comes back to states a prefix of it reached (the word without the
-//! detour does as well), which is what the paper's simple paths and its
-//! pruning of self-loops and empty edges achieve. For each multiset the
+//! subtasks some order of which is accepted: the minimal ones, and those
+//! holding one with up to [`Limits::extra_subtasks`] more subtasks, since
+//! doing more can free orders. A word is not grown once accepted, nor once
+//! it comes back to states it reached before (the word without the detour
+//! does as well), which is what the paper's simple paths and its pruning of
+//! self-loops and empty edges achieve. For each multiset the
 //! accepted orders are searched; each one no R-poset found so far allows
 //! is relaxed from its total order to the weakest precedences whose every
 //! linear extension is still accepted: the extensions are searched (a
@@ -54,10 +54,10 @@ pub struct Limits {
     pub states: usize,
     /// Nodes of one search (paths, or the extensions of one word).
     pub search: usize,
-    /// How many more subtasks than the fewest a part needs an R-poset of
-    /// it may have: doing more can free orders (a second `inspect` lets
-    /// what waits for the first start before the second is due), and
-    /// past a few more it seldom does.
+    /// How many more subtasks an R-poset may have than a smaller set of
+    /// subtasks that already meets the formula: doing more can free orders
+    /// (a second `inspect` lets what waits for the first start before the
+    /// second is due), and past a few more it seldom does.
     pub extra_subtasks: usize,
 }
 
