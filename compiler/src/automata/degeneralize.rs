@@ -200,11 +200,11 @@ impl Tgba {
     /// components keep no level, as in the construction, but an edge into
     /// another accepting component moves the levels here, where the
     /// construction gives its target the level it was first given.
-    fn block_cost(&self, order: &[usize]) -> BlockCost {
-        let info = self.sccs();
+    /// `in_accepting` tells the states of accepting components and
+    /// `by_source` is [`Tgba::outgoing`], both computed once per part.
+    fn block_cost(&self, order: &[usize], in_accepting: &[bool], by_source: &[Vec<&Edge>]) -> BlockCost {
         let n = order.len();
-        let by_source = self.outgoing();
-        let in_accepting = |state: usize| info.accepting[info.of[state]];
+        let in_accepting = |state: usize| in_accepting[state];
         let mut seen: HashSet<(usize, usize)> = HashSet::default();
         let mut completing: HashSet<usize> = HashSet::default();
         let mut queue: Vec<(usize, usize)> = Vec::new();
@@ -264,10 +264,17 @@ pub(super) fn block_order(parts: &[Tgba]) -> BlockOrder {
     for part in parts {
         let n = part.acceptance_sets;
         let info = part.sccs();
-        let states = (0..part.states.len()).filter(|&s| info.accepting[info.of[s]]).count();
+        let in_accepting: Vec<bool> = info.of.iter().map(|&c| info.accepting[c]).collect();
+        let states = in_accepting.iter().filter(|&&a| a).count();
+        let by_source = part.outgoing();
         let candidates = if n <= MAX_ORDERED_SETS { orders(n) } else { vec![(0..n).collect()] };
-        let costed: Vec<(Vec<usize>, BlockCost)> =
-            candidates.into_iter().map(|order| (order.clone(), part.block_cost(&order))).collect();
+        let costed: Vec<(Vec<usize>, BlockCost)> = candidates
+            .into_iter()
+            .map(|order| {
+                let cost = part.block_cost(&order, &in_accepting, &by_source);
+                (order, cost)
+            })
+            .collect();
         let inner = costed.iter().min_by_key(|(_, c)| (c.pairs, c.completing));
         // Fewer completing states first among equals: on the benchmark,
         // the reduction then merges more of the top-level copies.

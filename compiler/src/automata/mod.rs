@@ -334,15 +334,22 @@ impl Tgba {
             .into_iter()
             .map(|part| Self::tableau(ltl, part, max_states))
             .collect::<Result<_, _>>()?;
-        let mut whole = parts[0].clone();
-        for part in &parts[1..] {
-            whole = match whole.product(part, ltl, max_states)? {
-                Some(product) => product,
+        let Some((first, rest)) = parts.split_first() else {
+            return Self::tableau(ltl, initial, max_states);
+        };
+        let mut product: Option<Tgba> = None;
+        for part in rest {
+            let left = product.as_ref().unwrap_or(first);
+            product = match left.product(part, ltl, max_states)? {
+                Some(product) => Some(product),
                 // The bound counts every pair of edges; the joint tableau
                 // builds only the reachable ones.
                 None => return Self::tableau(ltl, initial, max_states),
             };
         }
+        let Some(mut whole) = product else {
+            return Self::tableau(ltl, initial, max_states);
+        };
         // Where the simulation will not reach the Büchi automaton, the
         // order of the sets decides its size, and the parts predict a good
         // one (the paper's formula: 512 states against 608). Where it will,
