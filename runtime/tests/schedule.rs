@@ -10,6 +10,7 @@ mod exhaustive;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use dexter_runtime::schedule::greedy::{Decoder, Genome, Rng, TraceIndex, best_rule, random_genome, tails};
 use dexter_runtime::schedule::problem::{
     Instance, InstanceError, PrecedenceKind, PrecedenceSpec, RobotSpec, StrategySpec, SubtaskSpec, TaskSpec,
 };
@@ -632,4 +633,75 @@ fn travel_while_waiting_for_the_latest_start_is_not_counted_after_it() {
     assert_eq!(outcome.status, Status::Optimal);
     assert!(outcome.bound <= optimum + 1e-6, "bound {}", outcome.bound);
     assert_valid(&problem, &file);
+}
+
+/// A random change of the kinds the local search makes: a subtask moved
+/// ahead of another, two swapped, a strategy switched, a robot preferred,
+/// or several priorities redrawn.
+fn mutated(problem: &Problem, genome: &Genome, rng: &mut Rng) -> Genome {
+    let mut genome = genome.clone();
+    let n = problem.subtasks.len();
+    let (j, k) = (rng.below(n), rng.below(n));
+    match rng.below(5) {
+        0 => genome.priority[j] = genome.priority[k] - 1e-7,
+        1 => genome.priority.swap(j, k),
+        2 => {
+            let t = rng.below(problem.tasks.len());
+            let range = problem.tasks[t].strategies.clone();
+            genome.choice[t] = range.start + rng.below(range.len());
+        }
+        3 => {
+            let capable = &problem.subtasks[j].capable;
+            genome.robot[j] = capable[rng.below(capable.len())];
+        }
+        _ => {
+            for _ in 0..3 {
+                let j = rng.below(n);
+                genome.priority[j] += rng.unit() - 0.5;
+            }
+        }
+    }
+    genome
+}
+
+#[test]
+fn a_decode_from_the_shared_prefix_places_what_a_whole_decode_does() {
+    let mut problems: Vec<Problem> =
+        ["small_03", "medium_01", "medium_02", "arc_medium_T12", "ind_medium_T12"]
+            .iter()
+            .map(|name| load(&bench_dir().join(format!("instances/{name}.json"))))
+            .collect();
+    // Re-planning: what had started by half the greedy makespan is fixed.
+    let base = problems[0].clone();
+    let (_, plan) = best_rule(&base);
+    let now = plan.makespan / 2.0;
+    let fixed = (0..base.subtasks.len())
+        .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
+        .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
+        .collect();
+    problems.push(base.with_fixed(fixed, now).unwrap());
+    let mut rng = Rng::new(7);
+    let mut shared_steps = 0;
+    for problem in &problems {
+        let tail = tails(problem);
+        let (mut whole, mut resumed) = (Decoder::new(problem), Decoder::new(problem));
+        let mut genome = random_genome(problem, &mut rng, &tail);
+        assert!(whole.decode(problem, &genome, &[], |_| false));
+        let mut trace = whole.trace.clone();
+        for _ in 0..300 {
+            let index = TraceIndex::new(problem, &genome, &trace);
+            let next = mutated(problem, &genome, &mut rng);
+            let shared = index.shared_prefix(problem, &genome, &next);
+            assert!(whole.decode(problem, &next, &[], |_| false));
+            assert!(resumed.decode(problem, &next, &trace[..shared], |_| false));
+            assert_eq!(resumed.trace, whole.trace, "{}: {shared} steps shared", problem.name);
+            assert!(whole.partial.is_complete());
+            assert_eq!(resumed.partial.makespan, whole.partial.makespan);
+            shared_steps += shared;
+            // Walk on, as the search does, from the changed genome.
+            (genome, trace) = (next, whole.trace.clone());
+        }
+    }
+    // The prefix is not trivially empty.
+    assert!(shared_steps > 0);
 }

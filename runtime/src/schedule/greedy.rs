@@ -40,7 +40,7 @@ impl Rng {
 }
 
 /// What the list scheduler decodes.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Genome {
     /// Global strategy index per task.
     pub choice: Vec<usize>,
@@ -50,68 +50,288 @@ pub struct Genome {
     pub robot: Vec<usize>,
 }
 
+// By hand, so that `clone_from` reuses the vectors (the local search
+// copies a genome on every move).
+impl Clone for Genome {
+    fn clone(&self) -> Genome {
+        Genome { choice: self.choice.clone(), priority: self.priority.clone(), robot: self.robot.clone() }
+    }
+
+    fn clone_from(&mut self, source: &Genome) {
+        self.choice.clone_from(&source.choice);
+        self.priority.clone_from(&source.priority);
+        self.robot.clone_from(&source.robot);
+    }
+}
+
 /// Decodes a genome. Tasks keep their fixed strategy when they have one.
-///
-/// The ready subtasks wait in a heap by priority; one whose task is held
-/// back by another task (a predecessor not started or not done, an excluded
-/// task under way) is parked with that task and comes back when it places a
-/// subtask. So each step costs a heap operation, not a scan of all tasks,
-/// and the choice is the same: the ready subtask of least priority (then
-/// index).
 pub fn decode(problem: &Problem, genome: &Genome) -> Partial {
-    let mut partial = Partial::new(problem);
-    let mut heap: BinaryHeap<Ready> = BinaryHeap::new();
-    let mut parked: Vec<Vec<usize>> = vec![Vec::new(); problem.tasks.len()];
-    let push_ready = |heap: &mut BinaryHeap<Ready>, partial: &Partial, j: usize| {
-        let waiting = problem.subtasks[j].after.iter().any(|&a| !partial.is_placed(a));
-        if !partial.is_placed(j) && !waiting {
-            heap.push(Ready { priority: genome.priority[j], subtask: j });
-        }
-    };
-    for t in 0..problem.tasks.len() {
-        let s = partial.strategy[t].unwrap_or(genome.choice[t]);
-        for j in problem.strategies[s].subtasks.clone() {
-            push_ready(&mut heap, &partial, j);
+    let mut decoder = Decoder::new(problem);
+    decoder.decode(problem, genome, &[], |_| false);
+    decoder.partial
+}
+
+/// One placement of a decode: what the decoder chose at that step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    pub subtask: usize,
+    pub robot: usize,
+    pub position: usize,
+    pub start: f64,
+}
+
+/// Decodes genome after genome, keeping its buffers: the last decode's
+/// schedule and its placements in order (fixed subtasks not counted), so
+/// that a later decode of a similar genome can start from a shared prefix.
+pub struct Decoder {
+    /// The empty schedule: only the fixed subtasks placed.
+    root: Partial,
+    pub partial: Partial,
+    pub trace: Vec<Placement>,
+    heap: BinaryHeap<Ready>,
+    /// Subtasks waiting for a task to place one (see [`Decoder::decode`]).
+    parked: Vec<Vec<usize>>,
+}
+
+impl Decoder {
+    pub fn new(problem: &Problem) -> Decoder {
+        let root = Partial::new(problem);
+        Decoder {
+            partial: root.clone(),
+            root,
+            trace: Vec::with_capacity(problem.subtasks.len()),
+            heap: BinaryHeap::with_capacity(problem.subtasks.len()),
+            parked: vec![Vec::new(); problem.tasks.len()],
         }
     }
-    while let Some(Ready { subtask: j, .. }) = heap.pop() {
-        if partial.is_placed(j) {
-            continue;
+
+    /// Decodes `genome` into `self.partial` and `self.trace`, taking the
+    /// first placements from `prefix` (which must be what decoding `genome`
+    /// places first, see [`TraceIndex::shared_prefix`]) and stopping early
+    /// once `give_up` holds for the partial schedule. True when it decoded
+    /// the whole genome.
+    ///
+    /// The ready subtasks wait in a heap by priority; one whose task is held
+    /// back by another task (a predecessor not started or not done, an
+    /// excluded task under way) is parked with that task and comes back when
+    /// it places a subtask, the only thing that can free it. So each step
+    /// costs a heap operation, not a scan of all tasks, and the choice is the
+    /// same: the ready subtask of least priority (then index) that may start.
+    pub fn decode(
+        &mut self,
+        problem: &Problem,
+        genome: &Genome,
+        prefix: &[Placement],
+        mut give_up: impl FnMut(&Partial) -> bool,
+    ) -> bool {
+        let Decoder { root, partial, trace, heap, parked } = self;
+        partial.reset_to(root);
+        for step in prefix {
+            partial.insert(problem, step.subtask, step.robot, step.position, step.start);
         }
-        let t = problem.subtasks[j].task;
-        let release = match partial.task_release_or_blocker(problem, t) {
-            Ok(release) => release,
-            Err(blocker) => {
-                parked[blocker].push(j);
+        trace.clear();
+        trace.extend_from_slice(prefix);
+        heap.clear();
+        parked.iter_mut().for_each(Vec::clear);
+        let ready = |partial: &Partial, j: usize| {
+            !partial.is_placed(j) && problem.subtasks[j].after.iter().all(|&a| partial.is_placed(a))
+        };
+        for t in 0..problem.tasks.len() {
+            let s = partial.strategy[t].unwrap_or(genome.choice[t]);
+            for j in problem.strategies[s].subtasks.clone() {
+                if ready(partial, j) {
+                    heap.push(Ready { priority: genome.priority[j], subtask: j });
+                }
+            }
+        }
+        while let Some(Ready { subtask: j, .. }) = heap.pop() {
+            if partial.is_placed(j) {
                 continue;
             }
-        };
-        let release = problem.subtasks[j]
-            .after
-            .iter()
-            .fold(release, |r, &a| r.max(partial.start[a] + problem.subtasks[a].duration));
-        let robots = partial.robots_for(problem, j);
-        let preferred = genome.robot[j];
-        let mut chosen = (f64::INFINITY, NONE, 0);
-        for &r in robots {
-            let (start, position) = partial.earliest_insertion(problem, j, r, release);
-            if r == preferred {
-                chosen = (start, r, position);
+            let t = problem.subtasks[j].task;
+            let release = match partial.task_release_or_blocker(problem, t) {
+                Ok(release) => release,
+                Err(blocker) => {
+                    parked[blocker].push(j);
+                    continue;
+                }
+            };
+            let release = problem.subtasks[j]
+                .after
+                .iter()
+                .fold(release, |r, &a| r.max(partial.start[a] + problem.subtasks[a].duration));
+            let (start, robot, position) = best_insertion(problem, partial, j, genome.robot[j], release);
+            partial.insert(problem, j, robot, position, start);
+            trace.push(Placement { subtask: j, robot, position, start });
+            if give_up(partial) {
+                return false;
+            }
+            for &k in &problem.subtasks[j].successors {
+                if ready(partial, k) {
+                    heap.push(Ready { priority: genome.priority[k], subtask: k });
+                }
+            }
+            for k in parked[t].drain(..) {
+                heap.push(Ready { priority: genome.priority[k], subtask: k });
+            }
+        }
+        true
+    }
+}
+
+/// Where the decoder puts subtask `j`: on the `preferred` robot if it may
+/// do it now, else on the robot that can start it first (the first of
+/// equals); with the start and the place in that robot's plan.
+fn best_insertion(
+    problem: &Problem,
+    partial: &Partial,
+    j: usize,
+    preferred: usize,
+    release: f64,
+) -> (f64, usize, usize) {
+    let robots = partial.robots_for(problem, j);
+    if preferred != NONE && robots.binary_search(&preferred).is_ok() {
+        let (start, position) = partial.earliest_insertion(problem, j, preferred, release);
+        return (start, preferred, position);
+    }
+    let mut chosen = (f64::INFINITY, NONE, 0);
+    for &r in robots {
+        let (start, position) = partial.earliest_insertion(problem, j, r, release);
+        if start < chosen.0 - 1e-12 {
+            chosen = (start, r, position);
+            if start <= release + 1e-12 {
+                // No robot starts it before its release.
                 break;
             }
-            if start < chosen.0 - 1e-12 {
-                chosen = (start, r, position);
-            }
-        }
-        partial.insert(problem, j, chosen.1, chosen.2, chosen.0);
-        for &k in &problem.subtasks[j].successors {
-            push_ready(&mut heap, &partial, k);
-        }
-        for k in std::mem::take(&mut parked[t]) {
-            heap.push(Ready { priority: genome.priority[k], subtask: k });
         }
     }
-    partial
+    chosen
+}
+
+/// A finished decode of a genome, indexed to tell how much of it the
+/// decode of a changed genome shares.
+#[derive(Clone, Debug)]
+pub struct TraceIndex {
+    /// The priority of each step's subtask.
+    popped: Vec<f64>,
+    /// The greatest of `popped` in each block of `BLOCK` steps.
+    block_most: Vec<f64>,
+    /// After how many steps each subtask is placed: 0 for fixed ones,
+    /// `NONE` for those the decode does not place.
+    placed_by: Vec<usize>,
+    /// The same for each task's first and last placed subtask.
+    first_by: Vec<usize>,
+    last_by: Vec<usize>,
+}
+
+const BLOCK: usize = 8;
+
+impl TraceIndex {
+    /// Indexes `trace`, the finished decode of `genome`.
+    pub fn new(problem: &Problem, genome: &Genome, trace: &[Placement]) -> TraceIndex {
+        let mut index = TraceIndex {
+            popped: Vec::new(),
+            block_most: Vec::new(),
+            placed_by: Vec::new(),
+            first_by: Vec::new(),
+            last_by: Vec::new(),
+        };
+        index.reindex(problem, genome, trace);
+        index
+    }
+
+    /// Indexes another decode instead, reusing the buffers.
+    pub fn reindex(&mut self, problem: &Problem, genome: &Genome, trace: &[Placement]) {
+        let TraceIndex { popped, block_most, placed_by, first_by, last_by } = self;
+        placed_by.clear();
+        placed_by.resize(problem.subtasks.len(), NONE);
+        first_by.clear();
+        first_by.resize(problem.tasks.len(), NONE);
+        last_by.clear();
+        last_by.resize(problem.tasks.len(), NONE);
+        for fixed in &problem.fixed {
+            placed_by[fixed.subtask] = 0;
+            let t = problem.subtasks[fixed.subtask].task;
+            (first_by[t], last_by[t]) = (0, 0);
+        }
+        popped.clear();
+        for (i, step) in trace.iter().enumerate() {
+            let t = problem.subtasks[step.subtask].task;
+            placed_by[step.subtask] = i + 1;
+            first_by[t] = first_by[t].min(i + 1);
+            last_by[t] = i + 1;
+            popped.push(genome.priority[step.subtask]);
+        }
+        block_most.clear();
+        block_most.extend(popped.chunks(BLOCK).map(|b| b.iter().copied().fold(f64::NEG_INFINITY, f64::max)));
+    }
+
+    /// How many of the first placements of the indexed decode of `old`
+    /// decoding `new` makes too. It is the step at which a subtask whose
+    /// priority, preferred robot or strategy changed is placed, or could be
+    /// placed first. Until then the two decodes meet the same states and the
+    /// same candidates, so they choose alike. Conservative: the decodes may
+    /// agree for longer.
+    pub fn shared_prefix(&self, problem: &Problem, old: &Genome, new: &Genome) -> usize {
+        let mut shared = self.popped.len();
+        let placed_at = |j: usize| self.placed_by[j].wrapping_sub(1);
+        for t in 0..problem.tasks.len() {
+            let (was, is) = (old.choice[t], new.choice[t]);
+            if was == is {
+                continue;
+            }
+            for j in problem.strategies[was].subtasks.clone() {
+                shared = shared.min(placed_at(j));
+            }
+            for j in problem.strategies[is].subtasks.clone() {
+                shared = shared.min(self.offered(problem, new, j));
+            }
+        }
+        for j in 0..problem.subtasks.len() {
+            if old.priority[j] == new.priority[j] && old.robot[j] == new.robot[j] {
+                continue;
+            }
+            shared = shared.min(placed_at(j));
+            // A subtask is a candidate if its strategy is chosen, or was
+            // placed already (a task started by fixed work keeps its own).
+            let sub = &problem.subtasks[j];
+            let candidate = new.choice[sub.task] == sub.strategy || self.placed_by[j] != NONE;
+            if old.priority[j] != new.priority[j] && candidate {
+                shared = shared.min(self.offered(problem, new, j));
+            }
+        }
+        shared
+    }
+
+    /// The first step at which `j`, under `new`, could be chosen before the
+    /// subtask the indexed decode chose: once what it waits for is placed,
+    /// at a step whose choice has a priority no better than its own.
+    fn offered(&self, problem: &Problem, new: &Genome, j: usize) -> usize {
+        let sub = &problem.subtasks[j];
+        let task = &problem.tasks[sub.task];
+        // Each wait is a placement of the shared prefix; `NONE` (never, in
+        // the indexed decode) means only after some other change.
+        let ready = sub
+            .after
+            .iter()
+            .map(|&a| self.placed_by[a])
+            .chain(task.start_after_start.iter().map(|&p| self.first_by[p]))
+            .chain(task.start_after_end.iter().map(|&p| self.last_by[p]))
+            .fold(0, usize::max);
+        let priority = new.priority[j];
+        let mut i = ready;
+        while i < self.popped.len() {
+            if i.is_multiple_of(BLOCK) && self.block_most[i / BLOCK] < priority {
+                i += BLOCK;
+                continue;
+            }
+            if self.popped[i] >= priority {
+                return i;
+            }
+            i += 1;
+        }
+        self.popped.len()
+    }
 }
 
 /// A ready subtask in the decoder's heap: least priority, then least index, first.

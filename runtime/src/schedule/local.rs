@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 
-use super::greedy::{Genome, Rng, decode};
+use super::greedy::{Decoder, Genome, Placement, Rng, TraceIndex};
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
 use super::solution::Plan;
@@ -22,6 +22,13 @@ pub struct Improver<'a> {
     rng: Rng,
     current: Genome,
     current_score: f64,
+    /// The current genome's decode, step by step, and its index: a move's
+    /// decode starts from what it shares with it.
+    trace: Vec<Placement>,
+    index: TraceIndex,
+    decoder: Decoder,
+    /// A genome's buffers, reused for each move's.
+    spare: Genome,
     /// The subtasks of the robot that finishes last in the current plan.
     critical: Vec<usize>,
     pub best: Genome,
@@ -37,7 +44,10 @@ pub struct Improver<'a> {
 
 impl<'a> Improver<'a> {
     pub fn new(problem: &'a Problem, start: Genome, seed: u64) -> Improver<'a> {
-        let partial = decode(problem, &start);
+        let mut decoder = Decoder::new(problem);
+        decoder.decode(problem, &start, &[], |_| false);
+        let partial = decoder.partial.clone();
+        let trace = decoder.trace.clone();
         let current_score = score(&partial);
         let mut locked = vec![false; problem.tasks.len()];
         for fixed in &problem.fixed {
@@ -50,6 +60,10 @@ impl<'a> Improver<'a> {
             problem,
             rng: Rng::new(seed),
             current_score,
+            index: TraceIndex::new(problem, &start, &trace),
+            trace,
+            decoder,
+            spare: start.clone(),
             critical: critical(problem, &partial),
             current: start.clone(),
             best: start,
@@ -72,57 +86,72 @@ impl<'a> Improver<'a> {
 
     /// Offers a genome found elsewhere; kept if it beats the best.
     pub fn offer(&mut self, genome: Genome) {
-        let partial = decode(self.problem, &genome);
-        if makespan(&partial) < self.best_makespan() - 1e-9 {
-            self.current_score = score(&partial);
-            self.current = genome.clone();
+        self.decoder.decode(self.problem, &genome, &[], |_| false);
+        if makespan(&self.decoder.partial) < self.best_makespan() - 1e-9 {
+            self.current_score = score(&self.decoder.partial);
+            self.best_partial = self.decoder.partial.clone();
+            self.make_current(&genome);
             self.best = genome;
-            self.best_partial = partial;
         }
     }
 
     /// Starts again from `genome`, which becomes this search's best.
     pub fn restart_from(&mut self, genome: Genome) {
-        let partial = decode(self.problem, &genome);
-        self.current_score = score(&partial);
-        self.critical = critical(self.problem, &partial);
+        self.decoder.decode(self.problem, &genome, &[], |_| false);
+        self.current_score = score(&self.decoder.partial);
         self.history.iter_mut().for_each(|h| *h = self.current_score);
-        self.current = genome.clone();
+        self.best_partial = self.decoder.partial.clone();
+        self.make_current(&genome);
         self.best = genome;
-        self.best_partial = partial;
         self.stall = 0;
+    }
+
+    /// Makes `genome`, whose whole decode the decoder holds, the current one.
+    fn make_current(&mut self, genome: &Genome) {
+        self.critical = critical(self.problem, &self.decoder.partial);
+        std::mem::swap(&mut self.trace, &mut self.decoder.trace);
+        self.index.reindex(self.problem, genome, &self.trace);
+        self.current.clone_from(genome);
     }
 
     /// One move; true when it improved the best makespan.
     pub fn step(&mut self) -> bool {
-        let mut genome = self.current.clone();
+        let problem = self.problem;
+        let mut genome = std::mem::take(&mut self.spare);
+        genome.clone_from(&self.current);
         self.mutate(&mut genome);
-        let partial = decode(self.problem, &genome);
-        let m = score(&partial);
-        let mut improved = false;
         let slot = self.moves % self.history.len();
         self.moves += 1;
-        if m <= self.current_score + 1e-9 || m <= self.history[slot] + 1e-9 {
-            self.current = genome;
-            self.current_score = m;
-            self.critical = critical(self.problem, &partial);
-            if makespan(&partial) < self.best_makespan() - 1e-9 {
-                self.best = self.current.clone();
-                self.best_partial = partial;
+        // A move is kept when its score is within the larger of these; the
+        // score of a partial schedule only grows as the decode goes on, so
+        // a decode past it can stop: the move is lost anyway.
+        let limit = self.current_score.max(self.history[slot]) + 1e-9;
+        let shared = self.index.shared_prefix(problem, &self.current, &genome);
+        let finished = self
+            .decoder
+            .decode(problem, &genome, &self.trace[..shared], |partial| partial_score(partial) > limit + 1e-6);
+        let mut improved = false;
+        if finished && score(&self.decoder.partial) <= limit {
+            self.current_score = score(&self.decoder.partial);
+            if makespan(&self.decoder.partial) < self.best_makespan() - 1e-9 {
+                self.best.clone_from(&genome);
+                self.best_partial.reset_to(&self.decoder.partial);
                 self.stall = 0;
                 improved = true;
             }
+            self.make_current(&genome);
         }
+        self.spare = genome;
         self.history[slot] = self.current_score;
         self.stall += 1;
         if self.stall > 20_000 {
             self.stall = 0;
-            self.current = self.best.clone();
+            let mut genome = self.best.clone();
             let tasks = 2 + self.rng.below(3);
-            let mut genome = self.current.clone();
             self.destroy(&mut genome, tasks);
-            self.current_score = score(&decode(self.problem, &genome));
-            self.current = genome;
+            self.decoder.decode(problem, &genome, &[], |_| false);
+            self.current_score = score(&self.decoder.partial);
+            self.make_current(&genome);
             let best = score(&self.best_partial);
             self.history.iter_mut().for_each(|h| *h = best);
         }
@@ -240,6 +269,11 @@ fn critical(problem: &Problem, partial: &Partial) -> Vec<usize> {
     const TIGHT: f64 = 1e-6;
     let end = |j: usize| partial.start[j] + problem.subtasks[j].duration;
     let placed = || (0..problem.subtasks.len()).filter(|&j| partial.is_placed(j));
+    // The placed subtasks of task `t`: those of the strategy it started.
+    let placed_of = |t: usize| {
+        let subtasks = partial.strategy[t].map_or(0..0, |s| problem.strategies[s].subtasks.clone());
+        subtasks.filter(|&k| partial.is_placed(k))
+    };
     let Some(mut j) = placed().max_by(|&a, &b| end(a).total_cmp(&end(b)).then(b.cmp(&a))) else {
         return Vec::new();
     };
@@ -260,12 +294,12 @@ fn critical(problem: &Problem, partial: &Partial) -> Vec<usize> {
             .start_after_end
             .iter()
             .chain(&task.excluded)
-            .flat_map(|&t| placed().filter(move |&k| problem.subtasks[k].task == t))
+            .flat_map(|&t| placed_of(t))
             .find(|&k| end(k) >= start - TIGHT && end(k) <= start + TIGHT)
             .or_else(|| {
                 task.start_after_start
                     .iter()
-                    .flat_map(|&t| placed().filter(move |&k| problem.subtasks[k].task == t))
+                    .flat_map(|&t| placed_of(t))
                     .find(|&k| (partial.start[k] - start).abs() <= TIGHT)
             });
         match by_robot.or(by_after).or(by_task) {
@@ -283,6 +317,13 @@ fn critical(problem: &Problem, partial: &Partial) -> Vec<usize> {
 fn score(partial: &Partial) -> f64 {
     let robots = partial.robot_free.len().max(1) as f64;
     makespan(partial) + SECONDARY * partial.robot_free.iter().sum::<f64>() / robots
+}
+
+/// The score of a schedule still being decoded: no more than that of any
+/// completion, since placing a subtask moves no robot's free time earlier.
+fn partial_score(partial: &Partial) -> f64 {
+    let robots = partial.robot_free.len().max(1) as f64;
+    partial.makespan + SECONDARY * partial.free_total / robots
 }
 
 const SECONDARY: f64 = 0.02;

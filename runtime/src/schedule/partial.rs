@@ -22,6 +22,8 @@ pub struct Partial {
     /// When each robot's last placed subtask ends, and which it is.
     pub robot_free: Vec<f64>,
     pub robot_last: Vec<Option<usize>>,
+    /// The sum of `robot_free`, kept as subtasks are placed.
+    pub free_total: f64,
     /// Chosen strategy (global index) of each started task.
     pub strategy: Vec<Option<usize>>,
     pub task_start: Vec<f64>,
@@ -53,12 +55,16 @@ impl Partial {
             group_robot: vec![NONE; problem.groups.len()],
             robot_free: vec![problem.now; problem.robots.len()],
             robot_last: vec![None; problem.robots.len()],
+            free_total: 0.0,
             strategy: vec![None; nt],
             task_start: vec![f64::INFINITY; nt],
             task_end: vec![f64::NEG_INFINITY; nt],
             task_left: vec![0; nt],
-            sequence: Vec::new(),
-            robot_plan: vec![Vec::new(); problem.robots.len()],
+            sequence: Vec::with_capacity(problem.subtasks.len()),
+            // Room for an even share of the work, so most plans never grow.
+            robot_plan: (0..problem.robots.len())
+                .map(|_| Vec::with_capacity(2 * problem.subtasks.len() / problem.robots.len() + 2))
+                .collect(),
             unfinished_tasks: nt,
             last_start: problem.now,
             makespan: 0.0,
@@ -72,7 +78,47 @@ impl Partial {
             partial.fixed_per_robot[r] += 1;
         }
         partial.last_start = problem.now;
+        partial.free_total = partial.robot_free.iter().sum();
         partial
+    }
+
+    /// Makes this schedule a copy of `other` (of the same problem), reusing
+    /// its buffers.
+    pub fn reset_to(&mut self, other: &Partial) {
+        let Partial {
+            start,
+            robot_of,
+            group_robot,
+            robot_free,
+            robot_last,
+            free_total,
+            strategy,
+            task_start,
+            task_end,
+            task_left,
+            sequence,
+            robot_plan,
+            unfinished_tasks,
+            last_start,
+            makespan,
+            fixed_per_robot,
+        } = self;
+        start.clone_from(&other.start);
+        robot_of.clone_from(&other.robot_of);
+        group_robot.clone_from(&other.group_robot);
+        robot_free.clone_from(&other.robot_free);
+        robot_last.clone_from(&other.robot_last);
+        *free_total = other.free_total;
+        strategy.clone_from(&other.strategy);
+        task_start.clone_from(&other.task_start);
+        task_end.clone_from(&other.task_end);
+        task_left.clone_from(&other.task_left);
+        sequence.clone_from(&other.sequence);
+        robot_plan.clone_from(&other.robot_plan);
+        *unfinished_tasks = other.unfinished_tasks;
+        *last_start = other.last_start;
+        *makespan = other.makespan;
+        fixed_per_robot.clone_from(&other.fixed_per_robot);
     }
 
     pub fn is_placed(&self, j: usize) -> bool {
@@ -194,22 +240,27 @@ impl Partial {
     pub fn earliest_insertion(&self, problem: &Problem, j: usize, r: usize, release: f64) -> (f64, usize) {
         let plan = &self.robot_plan[r];
         let duration = problem.subtasks[j].duration;
-        let mut free = problem.now;
-        let mut last = None;
-        for (position, &next) in plan.iter().enumerate() {
-            // A gap that closes before the release cannot hold it: skip the travel arithmetic.
-            if release + duration > self.start[next] + 1e-9 {
-                free = self.start[next] + problem.subtasks[next].duration;
-                last = Some(next);
-                continue;
+        // Plans are in start order, so the gaps that close before the release
+        // (too early to hold the subtask) are a prefix: skip it at once.
+        // Fixed subtasks are in the past: nothing goes before them either.
+        let first = plan
+            .partition_point(|&next| release + duration > self.start[next] + 1e-9)
+            .max(self.fixed_count(r));
+        let end = |k: usize| self.start[k] + problem.subtasks[k].duration;
+        let (mut free, mut last) = match first.checked_sub(1) {
+            Some(at) => (end(plan[at]), Some(plan[at])),
+            None => (problem.now, None),
+        };
+        for (position, &next) in plan.iter().enumerate().skip(first) {
+            // Travel takes no negative time: a gap shorter than the subtask
+            // cannot hold it, whatever the way in and out.
+            if release.max(free) + duration <= self.start[next] + 1e-9 {
+                let start = release.max(free + problem.travel_time(r, last, j));
+                if start + duration + problem.travel_time(r, Some(j), next) <= self.start[next] + 1e-9 {
+                    return (start, position);
+                }
             }
-            let start = release.max(free + problem.travel_time(r, last, j));
-            let fits = start + duration + problem.travel_time(r, Some(j), next) <= self.start[next] + 1e-9;
-            // Fixed subtasks are in the past: nothing goes before them.
-            if fits && position >= self.fixed_count(r) {
-                return (start, position);
-            }
-            free = self.start[next] + problem.subtasks[next].duration;
+            free = end(next);
             last = Some(next);
         }
         (self.earliest_start(problem, j, r, release), plan.len())
@@ -235,6 +286,7 @@ impl Partial {
         self.group_robot[sub.group] = r;
         self.robot_plan[r].insert(position, j);
         if position + 1 == self.robot_plan[r].len() {
+            self.free_total += end - self.robot_free[r];
             self.robot_free[r] = end;
             self.robot_last[r] = Some(j);
         }
