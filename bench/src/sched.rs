@@ -7,8 +7,10 @@
 //!
 //! `--method milp` runs the paper's strategy search with a MILP per node
 //! instead (cold solves only); `--tiny` takes the instances of `tiny/`.
+//! `--moves N` measures the local search alone: N moves from the priority
+//! rules' plan per instance, the same moves whatever the machine, timed.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [FILTER]`
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [FILTER]`
 
 mod files;
 
@@ -16,6 +18,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use dexter_runtime::schedule::greedy::best_rule;
+use dexter_runtime::schedule::local::Improver;
 use dexter_runtime::schedule::problem::{Instance, Problem};
 use dexter_runtime::schedule::{Method, Options, solve};
 
@@ -56,6 +60,7 @@ fn main() {
     let mut cold_only = false;
     let mut method = Method::Hybrid;
     let mut set = "instances";
+    let mut moves: Option<u64> = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -74,6 +79,7 @@ fn main() {
                 }
             },
             "--tiny" => set = "tiny",
+            "--moves" => moves = args.next().and_then(|s| s.parse().ok()),
             _ => filter = arg,
         }
     }
@@ -84,6 +90,10 @@ fn main() {
         .into_iter()
         .filter(|p| p.to_string_lossy().contains(&filter))
         .collect();
+    if let Some(moves) = moves {
+        local_search_throughput(&files, moves, seed);
+        return;
+    }
     println!(
         "{:<16} {:>9} {:>9} {:>6} {:>7} {:>8} {:>9} {:>9} {:>4} | {:>9} {:>7} {:>9} {:>7} {:>6}",
         "instance",
@@ -176,4 +186,33 @@ fn main() {
             },
         );
     }
+}
+
+/// `--moves N`: one local search per instance, N moves from the best
+/// priority rule's plan: how long they take and the makespan they reach
+/// (the same for a seed on any machine, so two builds compare move for move).
+fn local_search_throughput(files: &[PathBuf], moves: u64, seed: u64) {
+    println!("{:<16} {:>8} {:>9} {:>9} {:>12}", "instance", "subtasks", "makespan", "time_s", "moves_per_s");
+    let mut total = 0.0;
+    for path in files {
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let text = std::fs::read_to_string(path).expect("readable instance");
+        let Ok(problem) = Problem::from_json(&text) else { continue };
+        let (genome, _) = best_rule(&problem);
+        let mut improver = Improver::new(&problem, genome, seed);
+        let started = std::time::Instant::now();
+        for _ in 0..moves {
+            improver.step();
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        total += seconds;
+        println!(
+            "{name:<16} {:>8} {:>9.3} {:>9.3} {:>12.0}",
+            problem.subtasks.len(),
+            improver.best_makespan(),
+            seconds,
+            moves as f64 / seconds
+        );
+    }
+    println!("total {total:.3} s");
 }
