@@ -336,7 +336,9 @@ pub fn solve(
     // clock time, so a seed gives the same path). The tree's share halves
     // whenever four slices in a row neither raised the bound nor found a plan.
     let mut round: u64 = 0;
-    let mut tree_share = 1.0f64;
+    // A re-plan's first job is a plan as good as a cold solve's, soon: its
+    // tree starts with a small share (which still proves small instances).
+    let mut tree_share = if options.warm_start.is_some() { 1.0 / 16.0 } else { 1.0 };
     let mut flat_slices = 0;
     while !solver.done() && !solver.out_of_time() {
         round += 1;
