@@ -292,10 +292,13 @@ impl TraceIndex {
                 continue;
             }
             shared = shared.min(placed_at(j));
-            // A subtask is a candidate if its strategy is chosen, or was
-            // placed already (a task started by fixed work keeps its own).
+            // A subtask is a candidate if its strategy is chosen, or if the
+            // indexed decode placed it (a task started by fixed work keeps
+            // its own strategy); fixed subtasks never are.
             let sub = &problem.subtasks[j];
-            let candidate = new.choice[sub.task] == sub.strategy || self.placed_by[j] != NONE;
+            let fixed = self.placed_by[j] == 0;
+            let candidate =
+                !fixed && (new.choice[sub.task] == sub.strategy || placed_at(j) < self.popped.len());
             if old.priority[j] != new.priority[j] && candidate {
                 shared = shared.min(self.offered(problem, new, j));
             }

@@ -315,8 +315,7 @@ fn critical(problem: &Problem, partial: &Partial) -> Vec<usize> {
 /// What the local search minimises: the makespan, with ties broken towards
 /// schedules whose robots are free earlier on average (room to improve).
 fn score(partial: &Partial) -> f64 {
-    let robots = partial.robot_free.len().max(1) as f64;
-    makespan(partial) + SECONDARY * partial.robot_free.iter().sum::<f64>() / robots
+    if partial.is_complete() { partial_score(partial) } else { f64::INFINITY }
 }
 
 /// The score of a schedule still being decoded: no more than that of any

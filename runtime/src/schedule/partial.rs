@@ -83,7 +83,7 @@ impl Partial {
     }
 
     /// Makes this schedule a copy of `other` (of the same problem), reusing
-    /// its buffers.
+    /// its buffers. (Field by field, named, so a new field cannot be missed.)
     pub fn reset_to(&mut self, other: &Partial) {
         let Partial {
             start,
