@@ -13,24 +13,29 @@
 //! it when the robot fails; a process that dies takes it along, as
 //! `rmw_zenoh` drops a dead session's tokens.
 //!
-//! `ros2-client` 0.12 names no REP-2016 hash for types it does not know:
-//! our publishers put a placeholder hash in their keys, and subscribers
-//! take any hash. Two dexter processes meet; a C++ node's status reaches
-//! the planner, but its subscription to a plan topic waits for the real
-//! hash (see the README).
+//! A C++ or Python node hears a topic on the key with its type's REP-2016
+//! hash. `ros2-client` 0.12 knows that hash for a few built-in types only
+//! and puts a placeholder in the keys of the others, so our messages go out
+//! through a [`Sender`] of our own, on the key with the hash computed from
+//! our `.msg` files ([`type_hash`]), with `rmw_zenoh`'s attachment.
+//! `ros2-client`'s subscriptions take any hash.
 
 pub mod msgs;
+pub mod type_hash;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
+use byteorder::LittleEndian;
 use ros2_client::zenoh::{Context, ContextOptions, Node, Publisher, Subscription};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
 
 use super::{Announcer, Bus, Heard};
 use crate::protocol::{Commands, RunAnnouncement, Status};
@@ -47,13 +52,48 @@ pub struct RosBus {
     heard: Receiver<Heard>,
     reading: Arc<AtomicBool>,
     /// The planner's commands out, per robot.
-    plans: BTreeMap<String, Publisher<msgs::Plan>>,
+    plans: BTreeMap<String, Sender<msgs::Plan>>,
     /// The planner's view of each robot's liveliness: its status topic, and
     /// whether a publisher was there at the last look.
     robots: Vec<Watched>,
     /// An agent's robots: whether each is heard, and its status publisher
     /// while it is alive.
-    served: BTreeMap<(String, String), Option<Publisher<msgs::Status>>>,
+    served: BTreeMap<(String, String), Option<Sender<msgs::Status>>>,
+}
+
+/// A topic's publisher as `rmw_zenoh` peers hear it: each message in CDR on
+/// the key `DOMAIN/TOPIC/TYPE/HASH`, with the attachment they read
+/// (sequence number, source time, publisher id). Messages wait rather than
+/// drop when the network is slow: commands are numbered, and a gap is a
+/// lost plan.
+pub struct Sender<M> {
+    /// `ros2-client`'s publisher on the topic, which sends nothing: it is in
+    /// the ROS graph (what robot liveliness is read from) and names the
+    /// publisher id.
+    graph: Publisher<M>,
+    data: zenoh::pubsub::Publisher<'static>,
+    key: String,
+    sent: AtomicI64,
+}
+
+impl<M: Serialize> Sender<M> {
+    /// The key its messages go out on.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+
+    pub fn publish(&self, message: &M) -> Result<(), String> {
+        let mut payload = vec![0, 1, 0, 0]; // the CDR header: plain, little-endian
+        payload.extend(
+            cdr_encoding::to_vec::<M, LittleEndian>(message).map_err(|e| format!("ROS 2 encoding: {e}"))?,
+        );
+        let source_time = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+        let mut attachment = zenoh_ext::ZSerializer::new();
+        attachment.serialize(self.sent.fetch_add(1, Ordering::Relaxed) + 1);
+        attachment.serialize(source_time);
+        attachment.serialize(self.graph.gid().to_bytes16());
+        self.data.put(payload).attachment(attachment.finish()).wait().map_err(|e| format!("ROS 2: {e}"))
+    }
 }
 
 /// Reads what waits on one subscription into the queue. A subscription's
@@ -123,10 +163,24 @@ impl RosBus {
         self.readers.lock().unwrap_or_else(|p| p.into_inner()).push(reader);
     }
 
-    fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Publisher<M>, String> {
-        self.node
-            .create_publisher(&self.topic(topic, kind)?, None)
-            .map_err(|e| format!("cannot publish on `{topic}`: {e}"))
+    fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Sender<M>, String> {
+        let cannot = |e: &dyn std::fmt::Display| format!("cannot publish on `{topic}`: {e}");
+        let graph = self.node.create_publisher(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
+        let key = format!(
+            "{}/{}/{}/{}",
+            self.context.domain_id(),
+            topic.trim_matches('/'),
+            MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type(),
+            type_hash::dexter_msgs(kind)?,
+        );
+        let data = self
+            .context
+            .session()
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| cannot(&e))?;
+        Ok(Sender { graph, data, key, sent: AtomicI64::new(0) })
     }
 
     fn subscription<M: DeserializeOwned>(&self, topic: &str, kind: &str) -> Result<Subscription<M>, String> {
@@ -192,13 +246,13 @@ impl Bus for RosBus {
     fn announcer(&mut self, _mission: &str) -> Result<Announcer, String> {
         let runs = Arc::new(self.publisher::<msgs::Run>(RUN_TOPIC, "Run")?);
         Ok(Arc::new(move |announcement: &RunAnnouncement| {
-            runs.publish(msgs::Run::from_announcement(announcement)).map_err(|e| format!("ROS 2: {e}"))
+            runs.publish(&msgs::Run::from_announcement(announcement))
         }))
     }
 
     fn send_commands(&mut self, _mission: &str, robot: &str, commands: &Commands) -> Result<(), String> {
         let plan = self.plans.get(robot).ok_or_else(|| format!("no plan topic for {robot}"))?;
-        plan.publish(msgs::Plan::from_commands(commands)).map_err(|e| format!("ROS 2: {e}"))
+        plan.publish(&msgs::Plan::from_commands(commands))
     }
 
     fn watch_runs(&mut self, mission: Option<&str>) -> Result<(), String> {
@@ -242,7 +296,7 @@ impl Bus for RosBus {
         let Some(Some(publisher)) = self.served.get(&id) else {
             return Err(format!("{} is not served here", status.robot));
         };
-        publisher.publish(msgs::Status::from_status(status)).map_err(|e| format!("ROS 2: {e}"))
+        publisher.publish(&msgs::Status::from_status(status))
     }
 
     fn take(&mut self) -> Vec<Heard> {

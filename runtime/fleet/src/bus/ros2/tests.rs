@@ -188,3 +188,82 @@ fn messages_survive_the_translation_and_bad_ones_say_why() {
     run.scenario_json = "{}".into();
     assert_eq!(run.to_announcement().unwrap().started_ms, None, "0 is not started");
 }
+
+/// What a C++ or Python node on `rmw_zenoh` hears of a plan: it subscribes
+/// on the key with the hash its own build computed from `Plan.msg`, reads
+/// the payload as CDR by the file, and the attachment as `rmw_zenoh` writes
+/// it (sequence numbers counting up from 1, source time, publisher id).
+#[test]
+fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
+    use std::time::{Duration, Instant};
+
+    use zenoh::Wait;
+
+    use super::type_hash;
+    use crate::bus::Bus;
+
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut planner = super::RosBus::open(7, std::slice::from_ref(&endpoint), &[]).unwrap();
+    planner.watch_robots("toy", &["a".into()]).unwrap();
+
+    let node = zenoh::open(crate::bus::zenoh_config(&[], &[endpoint]).unwrap()).wait().unwrap();
+    let key = format!(
+        "7/dexter/toy/a/plan/dexter_msgs::msg::dds_::Plan_/{}",
+        type_hash::dexter_msgs("Plan").unwrap()
+    );
+    assert_eq!(planner.plans["a"].key(), key);
+    let heard = node.declare_subscriber(&key).wait().unwrap();
+
+    let commands = protocol::Commands {
+        schema: SCHEMA.into(),
+        run: "r1".into(),
+        seq: 1,
+        time: 3.5,
+        commands: vec![WireCommand::MoveTo { x: 1.5, y: -2.0 }],
+    };
+    // Routes between two sessions take a moment: send until one is heard.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let sample = loop {
+        planner.send_commands("toy", "a", &commands).unwrap();
+        if let Some(sample) = heard.recv_timeout(Duration::from_millis(100)).unwrap() {
+            break sample;
+        }
+        assert!(Instant::now() < deadline, "no plan heard on {key}");
+    };
+    let payload = sample.payload().to_bytes();
+    assert_eq!(payload[..4], [0, 1, 0, 0], "the CDR header: plain, little-endian");
+    let types = package();
+    let mut reader = Reader { bytes: &payload[4..], at: 0 };
+    assert_eq!(
+        reader.value("Plan", &types),
+        serde_json::to_value(msgs::Plan::from_commands(&commands)).unwrap()
+    );
+    assert_eq!(reader.at, payload.len() - 4, "bytes left over");
+
+    let attachment = |sample: &zenoh::sample::Sample| {
+        let mut read = zenoh_ext::ZDeserializer::new(sample.attachment().expect("an attachment"));
+        let seq = read.deserialize::<i64>().unwrap();
+        let time = read.deserialize::<i64>().unwrap();
+        let gid = read.deserialize::<[u8; 16]>().unwrap();
+        assert!(read.done(), "attachment bytes left over");
+        (seq, time, gid)
+    };
+    let (first, time, gid) = attachment(&sample);
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64;
+    assert!((0..10_000_000_000).contains(&(now - time)), "source time {time} is not about now ({now})");
+    assert_eq!(gid, planner.plans["a"].graph.gid().to_bytes16());
+    assert_ne!(gid, [0; 16]);
+    planner.send_commands("toy", "a", &commands).unwrap();
+    let mut last = first;
+    while let Some(sample) = heard.recv_timeout(Duration::from_secs(2)).unwrap() {
+        let (seq, _, same) = attachment(&sample);
+        assert_eq!((seq, same), (last + 1, gid), "numbered one by one, from one publisher");
+        last = seq;
+        if heard.is_empty() {
+            break;
+        }
+    }
+    assert!(last > first, "the second plan was not heard");
+    assert!(first >= 1);
+}
