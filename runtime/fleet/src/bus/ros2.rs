@@ -17,8 +17,9 @@
 //! hash. `ros2-client` 0.12 knows that hash for a few built-in types only
 //! and puts a placeholder in the keys of the others, so our messages go out
 //! through a [`Sender`] of our own, on the key with the hash computed from
-//! our `.msg` files ([`type_hash`]), with `rmw_zenoh`'s attachment.
-//! `ros2-client`'s subscriptions take any hash.
+//! our `.msg` files ([`type_hash`]), with `rmw_zenoh`'s attachment and a
+//! graph entry under that hash. `ros2-client`'s subscriptions take any
+//! hash (their graph entries keep the placeholder).
 
 pub mod msgs;
 pub mod type_hash;
@@ -30,6 +31,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use byteorder::LittleEndian;
+use ros2_client::qos::{History, WhenFull};
 use ros2_client::zenoh::{Context, ContextOptions, Node, Publisher, Subscription};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError};
 use serde::Serialize;
@@ -63,23 +65,36 @@ pub struct RosBus {
 
 /// A topic's publisher as `rmw_zenoh` peers hear it: each message in CDR on
 /// the key `DOMAIN/TOPIC/TYPE/HASH`, with the attachment they read
-/// (sequence number, source time, publisher id). Messages wait rather than
-/// drop when the network is slow: commands are numbered, and a gap is a
-/// lost plan.
+/// (sequence number, source time, publisher id), and the publisher in the
+/// ROS graph under the same hash. Messages wait rather than drop when the
+/// network is slow: commands are numbered, and a gap is a lost plan.
 pub struct Sender<M> {
-    /// `ros2-client`'s publisher on the topic, which sends nothing: it is in
-    /// the ROS graph (what robot liveliness is read from) and names the
-    /// publisher id.
-    graph: Publisher<M>,
+    /// Kept for as long as the publisher lives.
+    _graph: GraphEntry<M>,
+    gid: [u8; 16],
     data: zenoh::pubsub::Publisher<'static>,
     key: String,
     sent: AtomicI64,
+}
+
+/// A publisher's entry in the ROS graph, which robot liveliness is read from.
+enum GraphEntry<M> {
+    /// `ros2-client`'s entry with the real hash.
+    Corrected { _token: zenoh::liveliness::LivelinessToken },
+    /// `ros2-client`'s own, with its placeholder hash: what is left when its
+    /// entry is not found to correct. Peers still hear the messages.
+    Placeholder { _publisher: Publisher<M> },
 }
 
 impl<M: Serialize> Sender<M> {
     /// The key its messages go out on.
     pub fn key(&self) -> &str {
         &self.key
+    }
+
+    /// Whether its graph entry carries the real hash.
+    pub fn in_graph_with_its_hash(&self) -> bool {
+        matches!(self._graph, GraphEntry::Corrected { .. })
     }
 
     pub fn publish(&self, message: &M) -> Result<(), String> {
@@ -91,7 +106,7 @@ impl<M: Serialize> Sender<M> {
         let mut attachment = zenoh_ext::ZSerializer::new();
         attachment.serialize(self.sent.fetch_add(1, Ordering::Relaxed) + 1);
         attachment.serialize(source_time);
-        attachment.serialize(self.graph.gid().to_bytes16());
+        attachment.serialize(self.gid);
         self.data.put(payload).attachment(attachment.finish()).wait().map_err(|e| format!("ROS 2: {e}"))
     }
 }
@@ -165,22 +180,48 @@ impl RosBus {
 
     fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Sender<M>, String> {
         let cannot = |e: &dyn std::fmt::Display| format!("cannot publish on `{topic}`: {e}");
-        let graph = self.node.create_publisher(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
-        let key = format!(
-            "{}/{}/{}/{}",
-            self.context.domain_id(),
-            topic.trim_matches('/'),
-            MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type(),
-            type_hash::dexter_msgs(kind)?,
-        );
-        let data = self
-            .context
-            .session()
+        let hash = type_hash::dexter_msgs(kind)?;
+        let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
+        let session = self.context.session();
+        let key = format!("{}/{}/{dds_type}/{hash}", self.context.domain_id(), topic.trim_matches('/'));
+        let data = session
             .declare_publisher(key.clone())
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| cannot(&e))?;
-        Ok(Sender { graph, data, key, sent: AtomicI64::new(0) })
+        // ros2-client's publisher writes the graph entry rmw_zenoh peers read
+        // (ids, names, QoS) but with its placeholder hash: the entry is
+        // copied with the real hash, and ros2-client's dropped once the
+        // copy is up, so the topic is never seen without a publisher.
+        let placeholder =
+            self.node.create_publisher::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
+        let gid = placeholder.gid().to_bytes16();
+        let mangled = topic.replace('/', "%");
+        let own = format!("@ros2_lv/{}/{}/**", self.context.domain_id(), session.zid());
+        // The session's own entries answer at once; the limit bounds the
+        // wait for remote peers', which are not wanted.
+        let entry =
+            session.liveliness().get(own).timeout(Duration::from_secs(1)).wait().ok().and_then(|replies| {
+                replies.iter().filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string())).find(
+                    |key| {
+                        let chunks: Vec<&str> = key.split('/').collect();
+                        chunks.get(5) == Some(&"MP")
+                            && chunks.get(9) == Some(&mangled.as_str())
+                            && chunks.get(10) == Some(&dds_type.as_str())
+                            && chunks.get(11).is_some_and(|h| *h != hash)
+                    },
+                )
+            });
+        let corrected = entry.and_then(|entry| {
+            let mut chunks: Vec<&str> = entry.split('/').collect();
+            chunks[11] = &hash;
+            session.liveliness().declare_token(chunks.join("/")).wait().ok()
+        });
+        let graph = match corrected {
+            Some(token) => GraphEntry::Corrected { _token: token },
+            None => GraphEntry::Placeholder { _publisher: placeholder },
+        };
+        Ok(Sender { _graph: graph, gid, data, key, sent: AtomicI64::new(0) })
     }
 
     fn subscription<M: DeserializeOwned>(&self, topic: &str, kind: &str) -> Result<Subscription<M>, String> {
@@ -191,7 +232,11 @@ impl RosBus {
 
     fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::zenoh::Topic, String> {
         let name = Name::parse(topic).map_err(|e| format!("`{topic}` cannot name a ROS topic: {e}"))?;
-        Ok(self.node.create_topic(&name, MessageTypeName::new(msgs::PACKAGE, kind), &QosProfile::default()))
+        // Reliable and nothing dropped, as the messages are sent: `rmw_zenoh`
+        // peers read the QoS from the graph (ros2-client's default is best
+        // effort, depth 1).
+        let qos = QosProfile::default().reliability_reliable(WhenFull::Block).history(History::KeepAll);
+        Ok(self.node.create_topic(&name, MessageTypeName::new(msgs::PACKAGE, kind), &qos))
     }
 }
 

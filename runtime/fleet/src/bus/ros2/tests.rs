@@ -252,7 +252,7 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     let (first, time, gid) = attachment(&sample);
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64;
     assert!((0..10_000_000_000).contains(&(now - time)), "source time {time} is not about now ({now})");
-    assert_eq!(gid, planner.plans["a"].graph.gid().to_bytes16());
+    assert_eq!(gid, planner.plans["a"].gid);
     assert_ne!(gid, [0; 16]);
     planner.send_commands("toy", "a", &commands).unwrap();
     let mut last = first;
@@ -266,4 +266,21 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     }
     assert!(last > first, "the second plan was not heard");
     assert!(first >= 1);
+
+    // The node sees the publisher in the graph under the same hash, reliable
+    // and keeping all (rmw_zenoh's QoS string: reliability, durability,
+    // history and depth, ...), and no entry with another hash.
+    assert!(planner.plans["a"].in_graph_with_its_hash());
+    let graph: Vec<String> = node
+        .liveliness()
+        .get("@ros2_lv/7/**")
+        .wait()
+        .unwrap()
+        .iter()
+        .filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string()))
+        .filter(|key| key.contains("/MP/") && key.contains("%dexter%toy%a%plan/"))
+        .collect();
+    let hash = type_hash::dexter_msgs("Plan").unwrap();
+    assert_eq!(graph.len(), 1, "{graph:?}");
+    assert!(graph[0].contains(&format!("/dexter_msgs::msg::dds_::Plan_/{hash}/::2,")), "{}", graph[0]);
 }
