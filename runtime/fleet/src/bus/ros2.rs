@@ -25,7 +25,7 @@ pub mod msgs;
 pub mod type_hash;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -72,9 +72,10 @@ pub struct Sender<M> {
     /// Kept for as long as the publisher lives.
     _graph: GraphEntry<M>,
     gid: [u8; 16],
-    data: zenoh::pubsub::Publisher<'static>,
+    /// The data publisher, and how many messages it sent: locked for a
+    /// whole send, so the announcer's two threads number in sending order.
+    data: Mutex<(zenoh::pubsub::Publisher<'static>, i64)>,
     key: String,
-    sent: AtomicI64,
 }
 
 /// A publisher's entry in the ROS graph, which robot liveliness is read from.
@@ -103,11 +104,14 @@ impl<M: Serialize> Sender<M> {
             cdr_encoding::to_vec::<M, LittleEndian>(message).map_err(|e| format!("ROS 2 encoding: {e}"))?,
         );
         let source_time = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+        let mut data = self.data.lock().unwrap_or_else(|p| p.into_inner());
+        let (publisher, sent) = &mut *data;
+        *sent += 1;
         let mut attachment = zenoh_ext::ZSerializer::new();
-        attachment.serialize(self.sent.fetch_add(1, Ordering::Relaxed) + 1);
+        attachment.serialize(*sent);
         attachment.serialize(source_time);
         attachment.serialize(self.gid);
-        self.data.put(payload).attachment(attachment.finish()).wait().map_err(|e| format!("ROS 2: {e}"))
+        publisher.put(payload).attachment(attachment.finish()).wait().map_err(|e| format!("ROS 2: {e}"))
     }
 }
 
@@ -183,6 +187,7 @@ impl RosBus {
         let hash = type_hash::dexter_msgs(kind)?;
         let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
         let session = self.context.session();
+        // Every topic here is absolute, so its name is its resolved name.
         let key = format!("{}/{}/{dds_type}/{hash}", self.context.domain_id(), topic.trim_matches('/'));
         let data = session
             .declare_publisher(key.clone())
@@ -221,7 +226,7 @@ impl RosBus {
             Some(token) => GraphEntry::Corrected { _token: token },
             None => GraphEntry::Placeholder { _publisher: placeholder },
         };
-        Ok(Sender { _graph: graph, gid, data, key, sent: AtomicI64::new(0) })
+        Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key })
     }
 
     fn subscription<M: DeserializeOwned>(&self, topic: &str, kind: &str) -> Result<Subscription<M>, String> {

@@ -215,6 +215,10 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     assert_eq!(planner.plans["a"].key(), key);
     let heard = node.declare_subscriber(&key).wait().unwrap();
 
+    // Whatever goes out on the topic, under any hash.
+    let any_hash =
+        node.declare_subscriber("7/dexter/toy/a/plan/dexter_msgs::msg::dds_::Plan_/*").wait().unwrap();
+
     let commands = protocol::Commands {
         schema: SCHEMA.into(),
         run: "r1".into(),
@@ -224,8 +228,10 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     };
     // Routes between two sessions take a moment: send until one is heard.
     let deadline = Instant::now() + Duration::from_secs(10);
+    let mut sent = 0;
     let sample = loop {
         planner.send_commands("toy", "a", &commands).unwrap();
+        sent += 1;
         if let Some(sample) = heard.recv_timeout(Duration::from_millis(100)).unwrap() {
             break sample;
         }
@@ -254,18 +260,23 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     assert!((0..10_000_000_000).contains(&(now - time)), "source time {time} is not about now ({now})");
     assert_eq!(gid, planner.plans["a"].gid);
     assert_ne!(gid, [0; 16]);
-    planner.send_commands("toy", "a", &commands).unwrap();
+    assert!((1..=sent).contains(&first));
+    // Two more, heard in order, each numbered one more than the last.
+    for _ in 0..2 {
+        planner.send_commands("toy", "a", &commands).unwrap();
+        sent += 1;
+    }
     let mut last = first;
-    while let Some(sample) = heard.recv_timeout(Duration::from_secs(2)).unwrap() {
+    while last < sent {
+        let sample = heard.recv_timeout(Duration::from_secs(5)).unwrap().expect("the plans sent last");
         let (seq, _, same) = attachment(&sample);
         assert_eq!((seq, same), (last + 1, gid), "numbered one by one, from one publisher");
         last = seq;
-        if heard.is_empty() {
-            break;
-        }
     }
-    assert!(last > first, "the second plan was not heard");
-    assert!(first >= 1);
+    // Nothing went out under another hash (ros2-client's placeholder).
+    while let Ok(Some(sample)) = any_hash.try_recv() {
+        assert_eq!(sample.key_expr().as_str(), key);
+    }
 
     // The node sees the publisher in the graph under the same hash, reliable
     // and keeping all (rmw_zenoh's QoS string: reliability, durability,
