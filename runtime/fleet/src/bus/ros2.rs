@@ -1,8 +1,8 @@
-//! The fleet on ROS 2, without a ROS install: `ros2-client`'s Zenoh
-//! backend, which speaks `rmw_zenoh`'s key expressions, CDR payloads and
-//! liveliness tokens. Topics, for a mission `M` and a robot `R`, each of a
-//! `dexter_msgs` type (`runtime/fleet/dexter_msgs`, a ROS package a robot's
-//! workspace can build):
+//! The fleet on ROS 2, without a ROS install, as `rmw_zenoh` carries it:
+//! its key expressions, CDR payloads, attachments and graph tokens, over
+//! `ros2-client`'s Zenoh session. Topics, for a mission `M` and a robot
+//! `R`, each of a `dexter_msgs` type (`runtime/fleet/dexter_msgs`, a ROS
+//! package a robot's workspace can build):
 //! - `/dexter/run` (`Run`): every planner's announcements; an agent filters
 //!   by mission;
 //! - `/dexter/M/R/plan` (`Plan`): commands to `R`;
@@ -15,25 +15,25 @@
 //!
 //! A C++ or Python node hears a topic on the key with its type's REP-2016
 //! hash. `ros2-client` 0.12 knows that hash for a few built-in types only
-//! and puts a placeholder in the keys of the others, so our messages go out
-//! through a [`Sender`] of our own, on the key with the hash computed from
-//! our `.msg` files ([`type_hash`]), with `rmw_zenoh`'s attachment and a
-//! graph entry under that hash. `ros2-client`'s subscriptions take any
-//! hash (their graph entries keep the placeholder).
+//! and puts a placeholder in the keys and graph entries of the others, so
+//! the data goes through publishers ([`Sender`]) and subscribers of our own,
+//! on the key with the hash computed from our `.msg` files ([`type_hash`])
+//! (subscribers take any hash), and `ros2-client` makes only the graph
+//! entries, which are declared again under the real hash.
 
 pub mod msgs;
 pub mod type_hash;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::marker::PhantomData;
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use byteorder::LittleEndian;
 use ros2_client::qos::{History, WhenFull};
-use ros2_client::zenoh::{Context, ContextOptions, Node, Publisher, Subscription};
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError};
+use ros2_client::zenoh::{Context, ContextOptions, Node};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use zenoh::Wait;
@@ -49,10 +49,13 @@ pub struct RosBus {
     /// Kept for the graph: the publishers it has discovered.
     context: Context,
     node: Node,
-    /// The subscriptions, read by a thread of their own.
-    readers: Arc<Mutex<Vec<Reader>>>,
+    /// What the subscriptions heard, in arrival order: they put it in
+    /// from Zenoh's threads as it comes, so the queue is never full and
+    /// never stalls the session (keep-alives too), whatever the event
+    /// loop is busy with.
+    heard_in: mpsc::Sender<Heard>,
     heard: Receiver<Heard>,
-    reading: Arc<AtomicBool>,
+    subscriptions: Vec<Listener>,
     /// The planner's commands out, per robot.
     plans: BTreeMap<String, Sender<msgs::Plan>>,
     /// The planner's view of each robot's liveliness: its status topic, and
@@ -70,21 +73,31 @@ pub struct RosBus {
 /// network is slow: commands are numbered, and a gap is a lost plan.
 pub struct Sender<M> {
     /// Kept for as long as the publisher lives.
-    _graph: GraphEntry<M>,
+    _graph: GraphEntry,
     gid: [u8; 16],
     /// The data publisher, and how many messages it sent: locked for a
     /// whole send, so the announcer's two threads number in sending order.
     data: Mutex<(zenoh::pubsub::Publisher<'static>, i64)>,
     key: String,
+    message: PhantomData<fn(&M)>,
 }
 
-/// A publisher's entry in the ROS graph, which robot liveliness is read from.
-enum GraphEntry<M> {
+/// A publisher's or a subscription's entry in the ROS graph, which robot
+/// liveliness is read from.
+enum GraphEntry {
     /// `ros2-client`'s entry with the real hash.
     Corrected { _token: zenoh::liveliness::LivelinessToken },
-    /// `ros2-client`'s own, with its placeholder hash: what is left when its
-    /// entry is not found to correct. Peers still hear the messages.
-    Placeholder { _publisher: Publisher<M> },
+    /// `ros2-client`'s publisher or subscription, kept for its entry with
+    /// the placeholder hash: what is left when the entry is not found to
+    /// correct. Peers still hear and are heard.
+    Placeholder { _entity: Box<dyn std::any::Any + Send + Sync> },
+}
+
+/// A subscription as `rmw_zenoh` peers reach it: on the topic's key with
+/// any hash, and in the graph under ours.
+struct Listener {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    _graph: GraphEntry,
 }
 
 impl<M: Serialize> Sender<M> {
@@ -115,15 +128,6 @@ impl<M: Serialize> Sender<M> {
     }
 }
 
-/// Reads what waits on one subscription into the queue. A subscription's
-/// own buffer is bounded, and a full one stalls the whole Zenoh session
-/// (keep-alives too): so a thread empties them all the time, whatever
-/// the event loop is busy with, into an unbounded queue.
-type Reader = Box<dyn FnMut(&mut Vec<Heard>) + Send>;
-
-/// How often the reading thread looks.
-const READ_EVERY: Duration = Duration::from_millis(2);
-
 struct Watched {
     robot: String,
     topic: String,
@@ -141,48 +145,54 @@ impl RosBus {
         let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
         let node =
             context.new_node(node_name, options).map_err(|e| format!("cannot create the ROS node: {e}"))?;
-        let readers: Arc<Mutex<Vec<Reader>>> = Arc::new(Mutex::new(Vec::new()));
-        let reading = Arc::new(AtomicBool::new(true));
         let (heard_in, heard) = mpsc::channel();
-        {
-            let (readers, reading) = (readers.clone(), reading.clone());
-            std::thread::spawn(move || {
-                while reading.load(Ordering::SeqCst) {
-                    let mut batch = Vec::new();
-                    for read in readers.lock().unwrap_or_else(|p| p.into_inner()).iter_mut() {
-                        read(&mut batch);
-                    }
-                    for heard in batch {
-                        let _ = heard_in.send(heard);
-                    }
-                    std::thread::sleep(READ_EVERY);
-                }
-            });
-        }
         Ok(RosBus {
             context,
             node,
-            readers,
+            heard_in,
             heard,
-            reading,
+            subscriptions: Vec::new(),
             plans: BTreeMap::new(),
             robots: Vec::new(),
             served: BTreeMap::new(),
         })
     }
 
-    /// Reads `subscription` from now on, each message through `read`.
-    fn read<M: DeserializeOwned + 'static>(
-        &self,
-        subscription: Subscription<M>,
-        topic: String,
-        mut read: impl FnMut(M) -> Option<Heard> + Send + 'static,
-    ) {
-        let reader: Reader = Box::new(move |into| drain(&subscription, &topic, into, &mut read));
-        self.readers.lock().unwrap_or_else(|p| p.into_inner()).push(reader);
+    /// Hears `topic`, of `dexter_msgs/msg/{kind}`, from now on, each message
+    /// through `read`; what cannot be read is dropped with the reason.
+    fn listen<M: DeserializeOwned + 'static>(
+        &mut self,
+        topic: &str,
+        kind: &str,
+        read: impl FnMut(M) -> Option<Heard> + Send + 'static,
+    ) -> Result<(), String> {
+        let cannot = |e: &dyn std::fmt::Display| format!("cannot subscribe to `{topic}`: {e}");
+        let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
+        let key = format!("{}/{}/{dds_type}/*", self.context.domain_id(), topic.trim_matches('/'));
+        let (heard, on, read) = (self.heard_in.clone(), topic.to_string(), Mutex::new(read));
+        let subscriber = self
+            .context
+            .session()
+            .declare_subscriber(key)
+            .callback(move |sample| {
+                let heard_now = match from_cdr::<M>(&sample.payload().to_bytes()) {
+                    Ok(message) => (read.lock().unwrap_or_else(|p| p.into_inner()))(message),
+                    Err(why) => Some(Heard::Dropped { on: on.clone(), why }),
+                };
+                if let Some(h) = heard_now {
+                    let _ = heard.send(h);
+                }
+            })
+            .wait()
+            .map_err(|e| cannot(&e))?;
+        let placeholder =
+            self.node.create_subscription::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
+        let graph = self.graph_entry("MS", topic, kind, placeholder)?;
+        self.subscriptions.push(Listener { _subscriber: subscriber, _graph: graph });
+        Ok(())
     }
 
-    fn publisher<M: Serialize>(&self, topic: &str, kind: &str) -> Result<Sender<M>, String> {
+    fn publisher<M: Serialize + 'static>(&self, topic: &str, kind: &str) -> Result<Sender<M>, String> {
         let cannot = |e: &dyn std::fmt::Display| format!("cannot publish on `{topic}`: {e}");
         let hash = type_hash::dexter_msgs(kind)?;
         let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
@@ -194,13 +204,29 @@ impl RosBus {
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| cannot(&e))?;
-        // ros2-client's publisher writes the graph entry rmw_zenoh peers read
-        // (ids, names, QoS) but with its placeholder hash: the entry is
-        // copied with the real hash, and ros2-client's dropped once the
-        // copy is up, so the topic is never seen without a publisher.
         let placeholder =
             self.node.create_publisher::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
         let gid = placeholder.gid().to_bytes16();
+        let graph = self.graph_entry("MP", topic, kind, placeholder)?;
+        Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key, message: PhantomData })
+    }
+
+    /// The graph entry of `entity`, a `ros2-client` publisher (`MP`) or
+    /// subscription (`MS`) on `topic`. ros2-client writes the entry
+    /// `rmw_zenoh` peers read (ids, names, QoS) but with its placeholder
+    /// hash: the entry is found among the session's own and declared again
+    /// with the real hash, and `entity` dropped once the copy is up, so the
+    /// topic is never seen without it.
+    fn graph_entry(
+        &self,
+        code: &str,
+        topic: &str,
+        kind: &str,
+        entity: impl std::any::Any + Send + Sync,
+    ) -> Result<GraphEntry, String> {
+        let hash = type_hash::dexter_msgs(kind)?;
+        let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
+        let session = self.context.session();
         let mangled = topic.replace('/', "%");
         let own = format!("@ros2_lv/{}/{}/**", self.context.domain_id(), session.zid());
         // The session's own entries answer at once; the limit bounds the
@@ -210,7 +236,7 @@ impl RosBus {
                 replies.iter().filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string())).find(
                     |key| {
                         let chunks: Vec<&str> = key.split('/').collect();
-                        chunks.get(5) == Some(&"MP")
+                        chunks.get(5) == Some(&code)
                             && chunks.get(9) == Some(&mangled.as_str())
                             && chunks.get(10) == Some(&dds_type.as_str())
                             && chunks.get(11).is_some_and(|h| *h != hash)
@@ -222,17 +248,10 @@ impl RosBus {
             chunks[11] = &hash;
             session.liveliness().declare_token(chunks.join("/")).wait().ok()
         });
-        let graph = match corrected {
+        Ok(match corrected {
             Some(token) => GraphEntry::Corrected { _token: token },
-            None => GraphEntry::Placeholder { _publisher: placeholder },
-        };
-        Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key })
-    }
-
-    fn subscription<M: DeserializeOwned>(&self, topic: &str, kind: &str) -> Result<Subscription<M>, String> {
-        self.node
-            .create_subscription(&self.topic(topic, kind)?, None)
-            .map_err(|e| format!("cannot subscribe to `{topic}`: {e}"))
+            None => GraphEntry::Placeholder { _entity: Box::new(entity) },
+        })
     }
 
     fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::zenoh::Topic, String> {
@@ -249,21 +268,17 @@ fn robot_topic(mission: &str, robot: &str, leaf: &str) -> String {
     format!("/dexter/{mission}/{robot}/{leaf}")
 }
 
-/// Every message waiting on `subscription`, read with `read`; what cannot be
-/// read is dropped with the reason.
-fn drain<M: DeserializeOwned>(
-    subscription: &Subscription<M>,
-    topic: &str,
-    into: &mut Vec<Heard>,
-    read: &mut impl FnMut(M) -> Option<Heard>,
-) {
-    loop {
-        match subscription.try_take() {
-            Ok(Some((message, _))) => into.extend(read(message)),
-            Ok(None) | Err(ReadError::Closed) => return,
-            Err(e) => into.push(Heard::Dropped { on: topic.to_string(), why: e.to_string() }),
-        }
-    }
+/// A CDR payload read as `M`: the header says the byte order.
+fn from_cdr<M: DeserializeOwned>(bytes: &[u8]) -> Result<M, String> {
+    let (Some(header), Some(body)) = (bytes.get(..2), bytes.get(4..)) else {
+        return Err("CDR deserialization: no CDR header".into());
+    };
+    let read = match header {
+        [0, 1] => cdr_encoding::from_bytes::<M, LittleEndian>(body),
+        [0, 0] => cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body),
+        _ => return Err("CDR deserialization: not a plain CDR payload".into()),
+    };
+    read.map(|(message, _)| message).map_err(|e| format!("CDR deserialization: {e}"))
 }
 
 impl Bus for RosBus {
@@ -280,14 +295,13 @@ impl Bus for RosBus {
     fn watch_robots(&mut self, mission: &str, robots: &[String]) -> Result<(), String> {
         for robot in robots {
             let topic = robot_topic(mission, robot, "status");
-            let status = self.subscription::<msgs::Status>(&topic, "Status")?;
             let (name, on) = (robot.clone(), topic.clone());
-            self.read(status, topic.clone(), move |status| match status.to_status() {
+            self.listen(&topic, "Status", move |status: msgs::Status| match status.to_status() {
                 Ok(status) => Some(Heard::Status { robot: name.clone(), on: on.clone(), status }),
                 Err(why) => Some(Heard::Dropped { on: on.clone(), why: why.0 }),
-            });
+            })?;
             self.robots.push(Watched { robot: robot.clone(), topic, alive: false });
-            let plan = self.publisher(&robot_topic(mission, robot, "plan"), "Plan")?;
+            let plan = self.publisher::<msgs::Plan>(&robot_topic(mission, robot, "plan"), "Plan")?;
             self.plans.insert(robot.clone(), plan);
         }
         Ok(())
@@ -306,30 +320,27 @@ impl Bus for RosBus {
     }
 
     fn watch_runs(&mut self, mission: Option<&str>) -> Result<(), String> {
-        let runs = self.subscription::<msgs::Run>(RUN_TOPIC, "Run")?;
         let mission = mission.map(str::to_string);
-        self.read(runs, RUN_TOPIC.into(), move |run| match run.to_announcement() {
+        self.listen(RUN_TOPIC, "Run", move |run: msgs::Run| match run.to_announcement() {
             Ok(a) if mission.as_ref().is_none_or(|m| *m == a.mission) => Some(Heard::Run(a)),
             Ok(_) => None,
             Err(why) => Some(Heard::Dropped { on: RUN_TOPIC.into(), why: why.0 }),
-        });
-        Ok(())
+        })
     }
 
     fn serve(&mut self, mission: &str, robot: &str) -> Result<(), String> {
         let id = (mission.to_string(), robot.to_string());
         if !self.served.contains_key(&id) {
             let topic = robot_topic(mission, robot, "plan");
-            let plans = self.subscription::<msgs::Plan>(&topic, "Plan")?;
             let (name, on) = (robot.to_string(), topic.clone());
-            self.read(plans, topic, move |plan| match plan.to_commands() {
+            self.listen(&topic, "Plan", move |plan: msgs::Plan| match plan.to_commands() {
                 Ok(commands) => Some(Heard::Commands { robot: name.clone(), commands }),
                 Err(why) => Some(Heard::Dropped { on: on.clone(), why: why.0 }),
-            });
+            })?;
             self.served.insert(id.clone(), None);
         }
         if self.served[&id].is_none() {
-            let status = self.publisher(&robot_topic(mission, robot, "status"), "Status")?;
+            let status = self.publisher::<msgs::Status>(&robot_topic(mission, robot, "status"), "Status")?;
             self.served.insert(id, Some(status));
         }
         Ok(())
@@ -361,12 +372,6 @@ impl Bus for RosBus {
             }
         }
         heard
-    }
-}
-
-impl Drop for RosBus {
-    fn drop(&mut self) {
-        self.reading.store(false, Ordering::SeqCst);
     }
 }
 

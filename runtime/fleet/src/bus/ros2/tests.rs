@@ -282,16 +282,47 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     // and keeping all (rmw_zenoh's QoS string: reliability, durability,
     // history and depth, ...), and no entry with another hash.
     assert!(planner.plans["a"].in_graph_with_its_hash());
-    let graph: Vec<String> = node
+    let entries: Vec<String> = node
         .liveliness()
         .get("@ros2_lv/7/**")
         .wait()
         .unwrap()
         .iter()
         .filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string()))
-        .filter(|key| key.contains("/MP/") && key.contains("%dexter%toy%a%plan/"))
         .collect();
-    let hash = type_hash::dexter_msgs("Plan").unwrap();
-    assert_eq!(graph.len(), 1, "{graph:?}");
-    assert!(graph[0].contains(&format!("/dexter_msgs::msg::dds_::Plan_/{hash}/::2,")), "{}", graph[0]);
+    // So does the planner's subscription to the robot's status.
+    for (code, leaf, kind) in [("MP", "plan", "Plan"), ("MS", "status", "Status")] {
+        let on_topic: Vec<&String> = entries
+            .iter()
+            .filter(|k| k.contains(&format!("/{code}/")) && k.contains(&format!("%a%{leaf}/")))
+            .collect();
+        let hash = type_hash::dexter_msgs(kind).unwrap();
+        assert_eq!(on_topic.len(), 1, "{entries:?}");
+        assert!(
+            on_topic[0].contains(&format!("/dexter_msgs::msg::dds_::{kind}_/{hash}/::2,")),
+            "{}",
+            on_topic[0]
+        );
+    }
+}
+
+#[test]
+fn payloads_are_read_in_the_byte_order_their_header_names() {
+    let plan = msgs::Plan {
+        schema: SCHEMA.into(),
+        run: "r".into(),
+        seq: 3,
+        time: 1.25,
+        commands: vec![msgs::Command { kind: msgs::START, x: 0.5, y: 2.0, subtask: "fly:s1".into() }],
+    };
+    let mut little = vec![0, 1, 0, 0];
+    little.extend(cdr_encoding::to_vec::<_, LittleEndian>(&plan).unwrap());
+    let mut big = vec![0, 0, 0, 0];
+    big.extend(cdr_encoding::to_vec::<_, byteorder::BigEndian>(&plan).unwrap());
+    assert_ne!(little[4..], big[4..]);
+    assert_eq!(super::from_cdr::<msgs::Plan>(&little), Ok(plan.clone()));
+    assert_eq!(super::from_cdr::<msgs::Plan>(&big), Ok(plan));
+    for bad in [&[0u8, 1][..], &[7, 7, 0, 0, 1], &little[..little.len() - 3]] {
+        assert!(super::from_cdr::<msgs::Plan>(bad).unwrap_err().contains("CDR deserialization"), "{bad:?}");
+    }
 }
