@@ -3,7 +3,8 @@
 //! - Plan-to-status round trip with 50 robot agents (Zenoh sessions in this
 //!   process, each answering its commands with a status at once): p50, p99
 //!   and worst, against a plain TCP echo of the same bytes on loopback, in
-//!   the same run.
+//!   the same run; and the same over ROS 2 topics (`bus::ros2`, CDR, one
+//!   ROS context per agent, each answering from a thread of its own).
 //! - Scenario I with three `dexterc robot` agents against the simulator-only
 //!   run at the same pace (both in real time), and the simulator-only run
 //!   as fast as it goes.
@@ -30,12 +31,15 @@ fn main() {
     let trips: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5000);
     println!("fleet link, loopback, {ROBOTS} agents, {trips} round trips");
     let zenoh = zenoh_round_trips(trips);
+    let ros = ros2_round_trips(trips);
     let tcp = tcp_round_trips(trips, zenoh.1);
-    let (z, t) = (summary(&zenoh.0), summary(&tcp));
+    let (z, r, t) = (summary(&zenoh.0), summary(&ros), summary(&tcp));
     println!("  {:<28} {:>9} {:>9} {:>9}", "", "p50 ms", "p99 ms", "max ms");
     println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "zenoh commands -> status", z[0], z[1], z[2]);
+    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "ros 2 plan -> status", r[0], r[1], r[2]);
     println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "tcp echo (baseline)", t[0], t[1], t[2]);
     println!("  ratio zenoh / tcp: p50 {:.1}x, p99 {:.1}x (target p99 < 5 ms)", z[0] / t[0], z[1] / t[1]);
+    println!("  ratio ros 2 / tcp: p50 {:.1}x, p99 {:.1}x", r[0] / t[0], r[1] / t[1]);
     scenario_i();
 }
 
@@ -121,6 +125,90 @@ fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
         times.push(sent.elapsed().as_secs_f64() * 1000.0);
     }
     (times, size)
+}
+
+/// The same round trips over ROS 2 topics, through the fleet's own bus on
+/// both ends: the planner's `Plan` out, the agent's `Status` back.
+fn ros2_round_trips(trips: usize) -> Vec<f64> {
+    use dexter_fleet::bus::ros2::RosBus;
+    use dexter_fleet::bus::{Bus, Heard};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut planner = RosBus::open(0, std::slice::from_ref(&endpoint), &[]).unwrap();
+    let robots: Vec<String> = (0..ROBOTS).map(|r| format!("robot_{r}")).collect();
+    planner.watch_robots(MISSION, &robots).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let agents: Vec<_> = robots
+        .iter()
+        .map(|robot| {
+            let mut bus = RosBus::open(0, &[], std::slice::from_ref(&endpoint)).unwrap();
+            bus.serve(MISSION, robot).unwrap();
+            let (robot, stop) = (robot.clone(), stop.clone());
+            std::thread::spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    let Some(Heard::Commands { commands, .. }) = bus.next_heard(Duration::from_millis(50))
+                    else {
+                        continue;
+                    };
+                    let status = Status {
+                        schema: SCHEMA.into(),
+                        run: commands.run,
+                        robot: robot.clone(),
+                        agent: "bench".into(),
+                        time: commands.seq as f64,
+                        pose: Some([0.0, 0.0]),
+                        subtasks: Vec::new(),
+                        detections: Vec::new(),
+                        failed: false,
+                        refused: Vec::new(),
+                    };
+                    let _ = bus.send_status(MISSION, &status);
+                }
+            })
+        })
+        .collect();
+    let mut seq = 0u64;
+    let mut round_trip = |planner: &mut RosBus, robot: &str, limit: Duration| {
+        seq += 1;
+        let commands = Commands {
+            schema: SCHEMA.into(),
+            run: "bench".into(),
+            seq,
+            time: 0.0,
+            commands: vec![
+                WireCommand::MoveTo { x: 12.5, y: -3.0 },
+                WireCommand::Start { subtask: "fly:s1".into() },
+            ],
+        };
+        let sent = Instant::now();
+        planner.send_commands(MISSION, robot, &commands).unwrap();
+        let until = sent + limit;
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            if let Some(Heard::Status { status, .. }) = planner.next_heard(left)
+                && status.time == seq as f64
+            {
+                return Some(sent.elapsed().as_secs_f64() * 1000.0);
+            }
+        }
+        None
+    };
+    // Until every agent answers (the routes are set up).
+    for robot in &robots {
+        while round_trip(&mut planner, robot, Duration::from_millis(200)).is_none() {}
+    }
+    let times = (0..trips)
+        .map(|i| {
+            round_trip(&mut planner, &robots[i % ROBOTS], Duration::from_secs(5))
+                .expect("an agent did not answer")
+        })
+        .collect();
+    stop.store(true, Ordering::Relaxed);
+    for agent in agents {
+        agent.join().unwrap();
+    }
+    times
 }
 
 fn wait_for(

@@ -158,6 +158,13 @@ impl RosBus {
         })
     }
 
+    /// Waits up to `limit` for the next message heard (liveliness is
+    /// [`Bus::take`]'s): for a caller that answers each as it comes, as
+    /// the fleet benchmark's agents do.
+    pub fn next_heard(&mut self, limit: Duration) -> Option<Heard> {
+        self.heard.recv_timeout(limit).ok()
+    }
+
     /// Hears `topic`, of `dexter_msgs/msg/{kind}`, from now on, each message
     /// through `read`; what cannot be read is dropped with the reason.
     fn listen<M: DeserializeOwned + 'static>(
