@@ -55,12 +55,42 @@ fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// The commands of every round trip, numbered `seq`.
+fn message(seq: u64) -> Commands {
+    Commands {
+        schema: SCHEMA.into(),
+        run: "bench".into(),
+        seq,
+        time: 0.0,
+        commands: vec![
+            WireCommand::MoveTo { x: 12.5, y: -3.0 },
+            WireCommand::Start { subtask: "fly:s1".into() },
+        ],
+    }
+}
+
+/// An agent's answer to `commands`: a status carrying their sequence number.
+fn answer(robot: &str, commands: Commands) -> Status {
+    Status {
+        schema: SCHEMA.into(),
+        run: commands.run,
+        robot: robot.into(),
+        agent: "bench".into(),
+        time: commands.seq as f64,
+        pose: Some([0.0, 0.0]),
+        subtasks: Vec::new(),
+        detections: Vec::new(),
+        failed: false,
+        refused: Vec::new(),
+    }
+}
+
 /// Round-trip times (ms) and the size of the command message.
 fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let planner = dexter_fleet::open_session(std::slice::from_ref(&endpoint), &[]).unwrap();
     let status = planner.declare_subscriber(protocol::all_status_key(MISSION)).wait().unwrap();
-    // Each agent answers a command with a status carrying its sequence number.
+    // Each agent answers a command at once.
     let mut agents = Vec::new();
     for r in 0..ROBOTS {
         let session = dexter_fleet::open_session(&[], std::slice::from_ref(&endpoint)).unwrap();
@@ -72,34 +102,12 @@ fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
             .declare_subscriber(protocol::commands_key(MISSION, &robot))
             .callback(move |sample| {
                 let Ok(commands) = protocol::decode::<Commands>(&sample.payload().to_bytes()) else { return };
-                let status = Status {
-                    schema: SCHEMA.into(),
-                    run: commands.run,
-                    robot: name.clone(),
-                    agent: "bench".into(),
-                    time: commands.seq as f64,
-                    pose: Some([0.0, 0.0]),
-                    subtasks: Vec::new(),
-                    detections: Vec::new(),
-                    failed: false,
-                    refused: Vec::new(),
-                };
-                let _ = reply.put(key.clone(), protocol::encode(&status)).wait();
+                let _ = reply.put(key.clone(), protocol::encode(&answer(&name, commands))).wait();
             })
             .wait()
             .unwrap();
         agents.push((session, subscriber));
     }
-    let message = |seq: u64| Commands {
-        schema: SCHEMA.into(),
-        run: "bench".into(),
-        seq,
-        time: 0.0,
-        commands: vec![
-            WireCommand::MoveTo { x: 12.5, y: -3.0 },
-            WireCommand::Start { subtask: "fly:s1".into() },
-        ],
-    };
     let size = protocol::encode(&message(0)).len();
     // Until every agent answers (the routes are set up).
     let mut seq = 0u64;
@@ -152,19 +160,7 @@ fn ros2_round_trips(trips: usize) -> Vec<f64> {
                     else {
                         continue;
                     };
-                    let status = Status {
-                        schema: SCHEMA.into(),
-                        run: commands.run,
-                        robot: robot.clone(),
-                        agent: "bench".into(),
-                        time: commands.seq as f64,
-                        pose: Some([0.0, 0.0]),
-                        subtasks: Vec::new(),
-                        detections: Vec::new(),
-                        failed: false,
-                        refused: Vec::new(),
-                    };
-                    let _ = bus.send_status(MISSION, &status);
+                    let _ = bus.send_status(MISSION, &answer(&robot, commands));
                 }
             })
         })
@@ -172,18 +168,8 @@ fn ros2_round_trips(trips: usize) -> Vec<f64> {
     let mut seq = 0u64;
     let mut round_trip = |planner: &mut RosBus, robot: &str, limit: Duration| {
         seq += 1;
-        let commands = Commands {
-            schema: SCHEMA.into(),
-            run: "bench".into(),
-            seq,
-            time: 0.0,
-            commands: vec![
-                WireCommand::MoveTo { x: 12.5, y: -3.0 },
-                WireCommand::Start { subtask: "fly:s1".into() },
-            ],
-        };
         let sent = Instant::now();
-        planner.send_commands(MISSION, robot, &commands).unwrap();
+        planner.send_commands(MISSION, robot, &message(seq)).unwrap();
         let until = sent + limit;
         while let Some(left) = until.checked_duration_since(Instant::now()) {
             if let Some(Heard::Status { status, .. }) = planner.next_heard(left)
