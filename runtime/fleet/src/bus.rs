@@ -74,7 +74,9 @@ pub trait Bus: Send {
     fn withdraw(&mut self, mission: &str, robot: &str);
     /// An agent: one robot's report.
     fn send_status(&mut self, mission: &str, status: &Status) -> Result<(), String>;
-    /// Everything heard since the last call, in order.
+    /// Everything heard since the last call, in order. Over ROS 2,
+    /// liveliness is a look at the graph during the call: a robot that
+    /// went and came back between two calls is not seen to go.
     fn take(&mut self) -> Vec<Heard>;
 }
 

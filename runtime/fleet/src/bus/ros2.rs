@@ -9,8 +9,8 @@
 //! - `/dexter/M/R/status` (`Status`): `R`'s reports.
 //!
 //! A robot is alive while its status topic has a publisher in the ROS
-//! graph: the agent creates it once it hears the robot's plans, and drops
-//! it when the robot fails; a process that dies takes it along, as
+//! graph: the agent creates it when it serves the robot (after it
+//! subscribes to the robot's plans), and drops it when the robot fails; a process that dies takes it along, as
 //! `rmw_zenoh` drops a dead session's tokens.
 //!
 //! A C++ or Python node hears a topic on the key with its type's REP-2016
@@ -82,16 +82,12 @@ pub struct Sender<M> {
     message: PhantomData<fn(&M)>,
 }
 
-/// A publisher's or a subscription's entry in the ROS graph, which robot
-/// liveliness is read from.
-enum GraphEntry {
-    /// `ros2-client`'s entry with the real hash.
-    Corrected { _token: zenoh::liveliness::LivelinessToken },
-    /// `ros2-client`'s publisher or subscription, kept for its entry with
-    /// the placeholder hash: what is left when the entry is not found to
-    /// correct. Peers still hear and are heard.
-    Placeholder { _entity: Box<dyn std::any::Any + Send + Sync> },
-}
+/// A publisher's or a subscription's entry in the ROS graph (robot
+/// liveliness is read from it), kept for as long as it lives.
+type GraphEntry = zenoh::liveliness::LivelinessToken;
+
+/// The hash `ros2-client` peers put in their keys: heard like ours.
+const PLACEHOLDER_HASH: &str = "RIHS01_0000000000000000000000000000000000000000000000000000000000000000";
 
 /// A subscription as `rmw_zenoh` peers reach it: on the topic's key with
 /// any hash, and in the graph under ours.
@@ -104,11 +100,6 @@ impl<M: Serialize> Sender<M> {
     /// The key its messages go out on.
     pub fn key(&self) -> &str {
         &self.key
-    }
-
-    /// Whether its graph entry carries the real hash.
-    pub fn in_graph_with_its_hash(&self) -> bool {
-        matches!(self._graph, GraphEntry::Corrected { .. })
     }
 
     pub fn publish(&self, message: &M) -> Result<(), String> {
@@ -175,6 +166,7 @@ impl RosBus {
     ) -> Result<(), String> {
         let cannot = |e: &dyn std::fmt::Display| format!("cannot subscribe to `{topic}`: {e}");
         let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
+        let hash = type_hash::dexter_msgs(kind)?;
         let key = format!("{}/{}/{dds_type}/*", self.context.domain_id(), topic.trim_matches('/'));
         let (heard, on, read) = (self.heard_in.clone(), topic.to_string(), Mutex::new(read));
         let subscriber = self
@@ -182,9 +174,21 @@ impl RosBus {
             .session()
             .declare_subscriber(key)
             .callback(move |sample| {
-                let heard_now = match from_cdr::<M>(&sample.payload().to_bytes()) {
-                    Ok(message) => (read.lock().unwrap_or_else(|p| p.into_inner()))(message),
-                    Err(why) => Some(Heard::Dropped { on: on.clone(), why }),
+                // Another hash is another version of the type: its bytes could
+                // read as ours and mean something else.
+                let theirs = sample.key_expr().as_str().rsplit('/').next().unwrap_or_default();
+                let heard_now = if theirs != hash && theirs != PLACEHOLDER_HASH {
+                    Some(Heard::Dropped {
+                        on: on.clone(),
+                        why: format!(
+                            "type hash {theirs}, ours is {hash}: the sender's dexter_msgs is another version"
+                        ),
+                    })
+                } else {
+                    match from_cdr::<M>(&sample.payload().to_bytes()) {
+                        Ok(message) => (read.lock().unwrap_or_else(|p| p.into_inner()))(message),
+                        Err(why) => Some(Heard::Dropped { on: on.clone(), why }),
+                    }
                 };
                 if let Some(h) = heard_now {
                     let _ = heard.send(h);
@@ -194,7 +198,7 @@ impl RosBus {
             .map_err(|e| cannot(&e))?;
         let placeholder =
             self.node.create_subscription::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
-        let graph = self.graph_entry("MS", topic, kind, placeholder)?;
+        let (graph, _) = self.graph_entry("MS", topic, kind, placeholder)?;
         self.subscriptions.push(Listener { _subscriber: subscriber, _graph: graph });
         Ok(())
     }
@@ -213,52 +217,58 @@ impl RosBus {
             .map_err(|e| cannot(&e))?;
         let placeholder =
             self.node.create_publisher::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
-        let gid = placeholder.gid().to_bytes16();
-        let graph = self.graph_entry("MP", topic, kind, placeholder)?;
+        let (graph, gid) = self.graph_entry("MP", topic, kind, placeholder)?;
         Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key, message: PhantomData })
     }
 
     /// The graph entry of `entity`, a `ros2-client` publisher (`MP`) or
-    /// subscription (`MS`) on `topic`. ros2-client writes the entry
-    /// `rmw_zenoh` peers read (ids, names, QoS) but with its placeholder
-    /// hash: the entry is found among the session's own and declared again
-    /// with the real hash, and `entity` dropped once the copy is up, so the
-    /// topic is never seen without it.
+    /// subscription (`MS`) on `topic`, and its gid. ros2-client writes the
+    /// entry `rmw_zenoh` peers read (ids, names, QoS) but with its
+    /// placeholder hash: the entry is found among the session's own and
+    /// declared again with the real hash, and `entity` dropped once the
+    /// copy is up, so the topic is never seen without it.
     fn graph_entry(
         &self,
         code: &str,
         topic: &str,
         kind: &str,
-        entity: impl std::any::Any + Send + Sync,
-    ) -> Result<GraphEntry, String> {
+        entity: impl Send,
+    ) -> Result<(GraphEntry, [u8; 16]), String> {
         let hash = type_hash::dexter_msgs(kind)?;
         let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
         let session = self.context.session();
-        let mangled = topic.replace('/', "%");
-        let own = format!("@ros2_lv/{}/{}/**", self.context.domain_id(), session.zid());
-        // The session's own entries answer at once; the limit bounds the
-        // wait for remote peers', which are not wanted.
-        let entry =
-            session.liveliness().get(own).timeout(Duration::from_secs(1)).wait().ok().and_then(|replies| {
-                replies.iter().filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string())).find(
-                    |key| {
-                        let chunks: Vec<&str> = key.split('/').collect();
-                        chunks.get(5) == Some(&code)
-                            && chunks.get(9) == Some(&mangled.as_str())
-                            && chunks.get(10) == Some(&dds_type.as_str())
-                            && chunks.get(11).is_some_and(|h| *h != hash)
-                    },
-                )
-            });
-        let corrected = entry.and_then(|entry| {
-            let mut chunks: Vec<&str> = entry.split('/').collect();
-            chunks[11] = &hash;
-            session.liveliness().declare_token(chunks.join("/")).wait().ok()
-        });
-        Ok(match corrected {
-            Some(token) => GraphEntry::Corrected { _token: token },
-            None => GraphEntry::Placeholder { _entity: Box::new(entity) },
-        })
+        let lost = |why: String| format!("cannot put `{topic}` in the ROS graph under its type hash: {why}");
+        // This session's entries of this kind on this topic only: a few, each
+        // answered at once (a wide query's answers fill the reply channel
+        // before it is read, and the session waits on it for good).
+        let query = format!(
+            "@ros2_lv/{}/{}/*/*/{code}/*/*/*/{}/{dds_type}/*/*",
+            self.context.domain_id(),
+            session.zid(),
+            topic.replace('/', "%")
+        );
+        let replies = session
+            .liveliness()
+            .get(query)
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .map_err(|e| lost(e.to_string()))?;
+        // ros2-client's newest entity there, the one just made: entity ids
+        // only grow within a node.
+        let newest = replies
+            .iter()
+            .filter_map(|reply| reply.result().ok().map(|s| s.key_expr().to_string()))
+            .filter(|key| key.split('/').nth(11).is_some_and(|h| h != hash))
+            .max_by_key(|key| key.split('/').nth(4).and_then(|id| id.parse::<u64>().ok()))
+            .ok_or_else(|| lost("ros2-client's entry was not found".into()))?;
+        let mut chunks: Vec<&str> = newest.split('/').collect();
+        chunks[11] = &hash;
+        let key = chunks.join("/");
+        let token =
+            session.liveliness().declare_token(key.clone()).wait().map_err(|e| lost(e.to_string()))?;
+        drop(entity);
+        // rmw_zenoh names an entity by the XXH3 hash of its entry.
+        Ok((token, xxhash_rust::xxh3::xxh3_128(key.as_bytes()).to_le_bytes()))
     }
 
     fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::zenoh::Topic, String> {
@@ -283,7 +293,7 @@ fn from_cdr<M: DeserializeOwned>(bytes: &[u8]) -> Result<M, String> {
     let read = match header {
         [0, 1] => cdr_encoding::from_bytes::<M, LittleEndian>(body),
         [0, 0] => cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body),
-        _ => return Err("CDR deserialization: not a plain CDR payload".into()),
+        other => return Err(format!("CDR deserialization: encapsulation {other:02x?} is not plain CDR")),
     };
     read.map(|(message, _)| message).map_err(|e| format!("CDR deserialization: {e}"))
 }
@@ -368,16 +378,20 @@ impl Bus for RosBus {
     }
 
     fn take(&mut self) -> Vec<Heard> {
-        // What arrived, then liveliness changes looked up now (`FleetLink::drain`
-        // orders reports before liveliness for every bus).
-        let mut heard: Vec<Heard> = self.heard.try_iter().collect();
+        // Liveliness is looked at first and what arrived taken after it, so
+        // every report a robot sent before its publisher went is in this
+        // batch, ahead of its going (`FleetLink::drain` orders reports before
+        // liveliness for every bus).
+        let mut changes = Vec::new();
         for watched in &mut self.robots {
             let alive = self.context.publisher_count(&watched.topic) > 0;
             if alive != watched.alive {
                 watched.alive = alive;
-                heard.push(Heard::Alive { robot: watched.robot.clone(), alive });
+                changes.push(Heard::Alive { robot: watched.robot.clone(), alive });
             }
         }
+        let mut heard: Vec<Heard> = self.heard.try_iter().collect();
+        heard.extend(changes);
         heard
     }
 }

@@ -258,7 +258,6 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     let (first, time, gid) = attachment(&sample);
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64;
     assert!((0..10_000_000_000).contains(&(now - time)), "source time {time} is not about now ({now})");
-    assert_eq!(gid, planner.plans["a"].gid);
     assert_ne!(gid, [0; 16]);
     assert!((1..=sent).contains(&first));
     // Two more, heard in order, each numbered one more than the last.
@@ -281,7 +280,6 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
     // The node sees the publisher in the graph under the same hash, reliable
     // and keeping all (rmw_zenoh's QoS string: reliability, durability,
     // history and depth, ...), and no entry with another hash.
-    assert!(planner.plans["a"].in_graph_with_its_hash());
     let entries: Vec<String> = node
         .liveliness()
         .get("@ros2_lv/7/**")
@@ -298,6 +296,10 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
             .collect();
         let hash = type_hash::dexter_msgs(kind).unwrap();
         assert_eq!(on_topic.len(), 1, "{entries:?}");
+        if code == "MP" {
+            // The messages name their publisher as rmw_zenoh does: by its entry.
+            assert_eq!(gid, xxhash_rust::xxh3::xxh3_128(on_topic[0].as_bytes()).to_le_bytes(), "gid");
+        }
         assert!(
             on_topic[0].contains(&format!("/dexter_msgs::msg::dds_::{kind}_/{hash}/::2,")),
             "{}",
@@ -325,4 +327,49 @@ fn payloads_are_read_in_the_byte_order_their_header_names() {
     for bad in [&[0u8, 1][..], &[7, 7, 0, 0, 1], &little[..little.len() - 3]] {
         assert!(super::from_cdr::<msgs::Plan>(bad).unwrap_err().contains("CDR deserialization"), "{bad:?}");
     }
+}
+
+/// A message under another type hash is another version of the type: it is
+/// dropped with both hashes named, not read. Under ours or ros2-client's
+/// placeholder it is heard. A planner of many robots starts (its graph
+/// lookups stay on each topic's few entries, however many the session has).
+#[test]
+fn a_message_of_another_version_is_dropped_and_many_robots_are_watched() {
+    use std::time::{Duration, Instant};
+
+    use zenoh::Wait;
+
+    use super::type_hash;
+    use crate::bus::{Bus, Heard};
+
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut planner = super::RosBus::open(3, std::slice::from_ref(&endpoint), &[]).unwrap();
+    let robots: Vec<String> = (0..150).map(|r| format!("r{r}")).collect();
+    planner.watch_robots("toy", &robots).unwrap();
+    let node = zenoh::open(crate::bus::zenoh_config(&[], &[endpoint]).unwrap()).wait().unwrap();
+    let status = msgs::Status::from_status(&sample_status());
+    let mut payload = vec![0, 1, 0, 0];
+    payload.extend(cdr_encoding::to_vec::<_, LittleEndian>(&status).unwrap());
+    let ours = type_hash::dexter_msgs("Status").unwrap();
+    let other = format!("RIHS01_{}", "ab".repeat(32));
+    let on = |hash: &str| format!("3/dexter/toy/r7/status/dexter_msgs::msg::dds_::Status_/{hash}");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let (mut dropped, mut heard) = (None, false);
+    while (dropped.is_none() || !heard) && Instant::now() < deadline {
+        for hash in [&other, &ours] {
+            node.put(on(hash), payload.clone()).wait().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        for h in planner.take() {
+            match h {
+                Heard::Dropped { on, why } if on == "/dexter/toy/r7/status" => dropped = Some(why),
+                Heard::Status { robot, .. } if robot == "r7" => heard = true,
+                _ => {}
+            }
+        }
+    }
+    let why = dropped.expect("the other version was not dropped");
+    assert!(why.contains(&other) && why.contains(&ours), "{why}");
+    assert!(heard, "our version was not heard");
 }
