@@ -10,7 +10,8 @@
 //!
 //! A robot is alive while its status topic has a publisher in the ROS
 //! graph: the agent creates it when it serves the robot (after it
-//! subscribes to the robot's plans), and drops it when the robot fails; a process that dies takes it along, as
+//! subscribes to the robot's plans), and drops it when the robot fails; a
+//! process that dies takes it along, as
 //! `rmw_zenoh` drops a dead session's tokens.
 //!
 //! A C++ or Python node hears a topic on the key with its type's REP-2016
@@ -168,7 +169,8 @@ impl RosBus {
         let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
         let hash = type_hash::dexter_msgs(kind)?;
         let key = format!("{}/{}/{dds_type}/*", self.context.domain_id(), topic.trim_matches('/'));
-        let (heard, on, read) = (self.heard_in.clone(), topic.to_string(), Mutex::new(read));
+        let (heard, on, read, ours) =
+            (self.heard_in.clone(), topic.to_string(), Mutex::new(read), hash.clone());
         let subscriber = self
             .context
             .session()
@@ -177,11 +179,11 @@ impl RosBus {
                 // Another hash is another version of the type: its bytes could
                 // read as ours and mean something else.
                 let theirs = sample.key_expr().as_str().rsplit('/').next().unwrap_or_default();
-                let heard_now = if theirs != hash && theirs != PLACEHOLDER_HASH {
+                let heard_now = if theirs != ours && theirs != PLACEHOLDER_HASH {
                     Some(Heard::Dropped {
                         on: on.clone(),
                         why: format!(
-                            "type hash {theirs}, ours is {hash}: the sender's dexter_msgs is another version"
+                            "type hash {theirs}, ours is {ours}: the sender's dexter_msgs is another version"
                         ),
                     })
                 } else {
@@ -198,7 +200,7 @@ impl RosBus {
             .map_err(|e| cannot(&e))?;
         let placeholder =
             self.node.create_subscription::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
-        let (graph, _) = self.graph_entry("MS", topic, kind, placeholder)?;
+        let (graph, _) = self.graph_entry("MS", topic, &dds_type, &hash, placeholder)?;
         self.subscriptions.push(Listener { _subscriber: subscriber, _graph: graph });
         Ok(())
     }
@@ -217,12 +219,13 @@ impl RosBus {
             .map_err(|e| cannot(&e))?;
         let placeholder =
             self.node.create_publisher::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
-        let (graph, gid) = self.graph_entry("MP", topic, kind, placeholder)?;
+        let (graph, gid) = self.graph_entry("MP", topic, &dds_type, &hash, placeholder)?;
         Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key, message: PhantomData })
     }
 
     /// The graph entry of `entity`, a `ros2-client` publisher (`MP`) or
-    /// subscription (`MS`) on `topic`, and its gid. ros2-client writes the
+    /// subscription (`MS`) on `topic` of type `dds_type`, under `hash`, and
+    /// its gid. ros2-client writes the
     /// entry `rmw_zenoh` peers read (ids, names, QoS) but with its
     /// placeholder hash: the entry is found among the session's own and
     /// declared again with the real hash, and `entity` dropped once the
@@ -231,11 +234,10 @@ impl RosBus {
         &self,
         code: &str,
         topic: &str,
-        kind: &str,
+        dds_type: &str,
+        hash: &str,
         entity: impl Send,
     ) -> Result<(GraphEntry, [u8; 16]), String> {
-        let hash = type_hash::dexter_msgs(kind)?;
-        let dds_type = MessageTypeName::new(msgs::PACKAGE, kind).dds_msg_type();
         let session = self.context.session();
         let lost = |why: String| format!("cannot put `{topic}` in the ROS graph under its type hash: {why}");
         // This session's entries of this kind on this topic only: a few, each
@@ -262,7 +264,7 @@ impl RosBus {
             .max_by_key(|key| key.split('/').nth(4).and_then(|id| id.parse::<u64>().ok()))
             .ok_or_else(|| lost("ros2-client's entry was not found".into()))?;
         let mut chunks: Vec<&str> = newest.split('/').collect();
-        chunks[11] = &hash;
+        chunks[11] = hash;
         let key = chunks.join("/");
         let token =
             session.liveliness().declare_token(key.clone()).wait().map_err(|e| lost(e.to_string()))?;
