@@ -79,7 +79,6 @@ pub struct Sender<M> {
     /// The data publisher, and how many messages it sent: locked for a
     /// whole send, so the announcer's two threads number in sending order.
     data: Mutex<(zenoh::pubsub::Publisher<'static>, i64)>,
-    key: String,
     message: PhantomData<fn(&M)>,
 }
 
@@ -99,8 +98,8 @@ struct Listener {
 
 impl<M: Serialize> Sender<M> {
     /// The key its messages go out on.
-    pub fn key(&self) -> &str {
-        &self.key
+    pub fn key(&self) -> String {
+        self.data.lock().unwrap_or_else(|p| p.into_inner()).0.key_expr().to_string()
     }
 
     pub fn publish(&self, message: &M) -> Result<(), String> {
@@ -213,14 +212,14 @@ impl RosBus {
         // Every topic here is absolute, so its name is its resolved name.
         let key = format!("{}/{}/{dds_type}/{hash}", self.context.domain_id(), topic.trim_matches('/'));
         let data = session
-            .declare_publisher(key.clone())
+            .declare_publisher(key)
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| cannot(&e))?;
         let placeholder =
             self.node.create_publisher::<M>(&self.topic(topic, kind)?, None).map_err(|e| cannot(&e))?;
         let (graph, gid) = self.graph_entry("MP", topic, &dds_type, &hash, placeholder)?;
-        Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), key, message: PhantomData })
+        Ok(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), message: PhantomData })
     }
 
     /// The graph entry of `entity`, a `ros2-client` publisher (`MP`) or
