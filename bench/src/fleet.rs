@@ -4,7 +4,8 @@
 //!   process, each answering its commands with a status at once): p50, p99
 //!   and worst, against a plain TCP echo of the same bytes on loopback, in
 //!   the same run; and the same over ROS 2 topics (`bus::ros2`, CDR, one
-//!   ROS context per agent, each answering from a thread of its own).
+//!   ROS context per agent, each answering from a thread of its own), as
+//!   `rmw_zenoh` carries them and over DDS.
 //! - Scenario I with three `dexterc robot` agents against the simulator-only
 //!   run at the same pace (both in real time), and the simulator-only run
 //!   as fast as it goes.
@@ -21,6 +22,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use dexter_fleet::bus::ros2::{DdsRosBus, RosBus, Transport, ZenohRosBus};
 use dexter_fleet::protocol::{self, Commands, SCHEMA, Status, WireCommand};
 use dexter_fleet::zenoh::Wait;
 
@@ -31,15 +33,24 @@ fn main() {
     let trips: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5000);
     println!("fleet link, loopback, {ROBOTS} agents, {trips} round trips");
     let zenoh = zenoh_round_trips(trips);
-    let ros = ros2_round_trips(trips);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let ros = ros2_round_trips(trips, |planner| {
+        let (listen, connect) =
+            if planner { (&[endpoint.clone()][..], &[][..]) } else { (&[][..], &[endpoint.clone()][..]) };
+        ZenohRosBus::open(0, listen, connect)
+    });
+    // A domain of its own, out of the way of a ROS graph on domain 0.
+    let dds = ros2_round_trips(trips, |_| DdsRosBus::open(97));
     let tcp = tcp_round_trips(trips, zenoh.1);
-    let (z, r, t) = (summary(&zenoh.0), summary(&ros), summary(&tcp));
-    println!("  {:<28} {:>9} {:>9} {:>9}", "", "p50 ms", "p99 ms", "max ms");
-    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "zenoh commands -> status", z[0], z[1], z[2]);
-    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "ros 2 plan -> status", r[0], r[1], r[2]);
-    println!("  {:<28} {:>9.3} {:>9.3} {:>9.3}", "tcp echo (baseline)", t[0], t[1], t[2]);
+    let (z, r, d, t) = (summary(&zenoh.0), summary(&ros), summary(&dds), summary(&tcp));
+    println!("  {:<34} {:>9} {:>9} {:>9}", "", "p50 ms", "p99 ms", "max ms");
+    println!("  {:<34} {:>9.3} {:>9.3} {:>9.3}", "zenoh commands -> status", z[0], z[1], z[2]);
+    println!("  {:<34} {:>9.3} {:>9.3} {:>9.3}", "ros 2 (rmw_zenoh) plan -> status", r[0], r[1], r[2]);
+    println!("  {:<34} {:>9.3} {:>9.3} {:>9.3}", "ros 2 (dds) plan -> status", d[0], d[1], d[2]);
+    println!("  {:<34} {:>9.3} {:>9.3} {:>9.3}", "tcp echo (baseline)", t[0], t[1], t[2]);
     println!("  ratio zenoh / tcp: p50 {:.1}x, p99 {:.1}x (target p99 < 5 ms)", z[0] / t[0], z[1] / t[1]);
-    println!("  ratio ros 2 / tcp: p50 {:.1}x, p99 {:.1}x", r[0] / t[0], r[1] / t[1]);
+    println!("  ratio ros 2 (rmw_zenoh) / tcp: p50 {:.1}x, p99 {:.1}x", r[0] / t[0], r[1] / t[1]);
+    println!("  ratio ros 2 (dds) / tcp: p50 {:.1}x, p99 {:.1}x", d[0] / t[0], d[1] / t[1]);
     scenario_i();
 }
 
@@ -136,22 +147,25 @@ fn zenoh_round_trips(trips: usize) -> (Vec<f64>, usize) {
 }
 
 /// The same round trips over ROS 2 topics, through the fleet's own bus on
-/// both ends: the planner's `Plan` out, the agent's `Status` back.
-fn ros2_round_trips(trips: usize) -> Vec<f64> {
-    use dexter_fleet::bus::ros2::RosBus;
+/// both ends: the planner's `Plan` out, the agent's `Status` back, over the
+/// transport `open` gives (planner first: as `rmw_zenoh`, the agents connect
+/// to it; over DDS, they discover it).
+fn ros2_round_trips<T: Transport>(
+    trips: usize,
+    open: impl Fn(bool) -> Result<RosBus<T>, String>,
+) -> Vec<f64> {
     use dexter_fleet::bus::{Bus, Heard};
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
 
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut planner = RosBus::open(0, std::slice::from_ref(&endpoint), &[]).unwrap();
+    let mut planner = open(true).unwrap();
     let robots: Vec<String> = (0..ROBOTS).map(|r| format!("robot_{r}")).collect();
     planner.watch_robots(MISSION, &robots).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let agents: Vec<_> = robots
         .iter()
         .map(|robot| {
-            let mut bus = RosBus::open(0, &[], std::slice::from_ref(&endpoint)).unwrap();
+            let mut bus = open(false).unwrap();
             bus.serve(MISSION, robot).unwrap();
             let (robot, stop) = (robot.clone(), stop.clone());
             std::thread::spawn(move || {
@@ -166,7 +180,7 @@ fn ros2_round_trips(trips: usize) -> Vec<f64> {
         })
         .collect();
     let mut seq = 0u64;
-    let mut round_trip = |planner: &mut RosBus, robot: &str, limit: Duration| {
+    let mut round_trip = |planner: &mut RosBus<T>, robot: &str, limit: Duration| {
         seq += 1;
         let sent = Instant::now();
         planner.send_commands(MISSION, robot, &message(seq)).unwrap();

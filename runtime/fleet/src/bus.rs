@@ -22,9 +22,19 @@ pub mod ros2;
 pub enum Middleware {
     /// dexter's own key expressions, JSON payloads.
     Zenoh,
-    /// ROS 2 topics of `dexter_msgs` types, CDR payloads, as `rmw_zenoh`
-    /// carries them; `domain` is the ROS domain id.
-    Ros2 { domain: u16 },
+    /// ROS 2 topics of `dexter_msgs` types, CDR payloads, in the ROS
+    /// domain `domain`, carried as `rmw` says.
+    Ros2 { domain: u16, rmw: Rmw },
+}
+
+/// How ROS 2 messages travel: ROS's names for its middlewares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rmw {
+    /// As `rmw_zenoh` carries them, on the Zenoh endpoints given.
+    Zenoh,
+    /// Over DDS (RTPS over UDP), as `rmw_fastrtps` and `rmw_cyclonedds` do:
+    /// peers are discovered, no endpoints given.
+    Dds,
 }
 
 /// The log line for a message dropped on key or topic `on`.
@@ -80,14 +90,26 @@ pub trait Bus: Send {
     fn take(&mut self) -> Vec<Heard>;
 }
 
-/// Opens the middleware's session, listening on and connecting to the
-/// given endpoints (peer mode, no multicast scouting: a fleet is
-/// configured, not discovered, and tests must not find each other).
+/// Opens the middleware's session. Over Zenoh it listens on and connects
+/// to the given endpoints (peer mode, no multicast scouting: a fleet is
+/// configured, not discovered, and tests must not find each other); DDS
+/// discovers its peers in the ROS domain and takes no endpoints.
 pub fn open(middleware: &Middleware, listen: &[String], connect: &[String]) -> Result<Box<dyn Bus>, String> {
     match middleware {
         Middleware::Zenoh => Ok(Box::new(native::NativeBus::open(listen, connect)?)),
         #[cfg(feature = "ros2")]
-        Middleware::Ros2 { domain } => Ok(Box::new(ros2::RosBus::open(*domain, listen, connect)?)),
+        Middleware::Ros2 { domain, rmw: Rmw::Zenoh } => {
+            Ok(Box::new(ros2::ZenohRosBus::open(*domain, listen, connect)?))
+        }
+        #[cfg(feature = "ros2")]
+        Middleware::Ros2 { domain, rmw: Rmw::Dds } => {
+            if !(listen.is_empty() && connect.is_empty()) {
+                return Err("ROS 2 over DDS finds its peers by discovery in the ROS domain: --listen and \
+                            --connect are Zenoh's"
+                    .into());
+            }
+            Ok(Box::new(ros2::DdsRosBus::open(*domain)?))
+        }
         #[cfg(not(feature = "ros2"))]
         Middleware::Ros2 { .. } => {
             Err("this build has no ROS 2 bridge (it was built without the `ros2` feature)".into())

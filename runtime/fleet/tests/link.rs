@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dexter_fleet::agent::{self, AgentOptions};
-use dexter_fleet::bus::Middleware;
+use dexter_fleet::bus::{Middleware, Rmw};
 use dexter_fleet::link::{FleetLink, FleetOptions};
 use dexter_runtime::run::world::{
     Command, CommandKind, Observations, Saved, SubtaskState, SubtaskStatus, World, WorldError,
@@ -95,7 +95,7 @@ fn over_zenoh_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
 #[cfg(feature = "ros2")]
 #[test]
 fn over_ros2_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
-    exercise(Middleware::Ros2 { domain: 0 }, |run, agent_endpoint| {
+    exercise(Middleware::Ros2 { domain: 0, rmw: Rmw::Zenoh }, |run, agent_endpoint| {
         use dexter_fleet::bus::ros2::msgs;
         use dexter_fleet::ros2_client::zenoh::{Context, ContextOptions};
         use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
@@ -111,27 +111,86 @@ fn over_ros2_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
         let plans = node.create_publisher::<msgs::Plan>(&topic, None).unwrap();
         let garbage = node.create_publisher::<String>(&topic, None).unwrap();
         std::thread::sleep(Duration::from_millis(500)); // routes to the agent
-        for seq in [0, 1] {
-            let command = msgs::Command { kind: msgs::MOVE_TO, x: 9.0, y: 9.0, subtask: String::new() };
-            let plan = msgs::Plan {
-                schema: "dexter-fleet/1".into(),
-                run: run.into(),
-                seq,
-                time: 0.0,
-                commands: vec![command],
-            };
-            plans.publish(plan).unwrap();
-        }
-        garbage.publish("oops".into()).unwrap();
-        std::thread::sleep(Duration::from_millis(500));
+        old_plans_and_garbage(
+            run,
+            |plan| plans.publish(plan).unwrap(),
+            || garbage.publish("oops".into()).unwrap(),
+        );
     });
 }
+
+/// Over DDS the two find each other by discovery, in a domain of this
+/// test's own (peers on the same host meet on 127.0.0.1).
+#[cfg(feature = "ros2")]
+#[test]
+fn over_ros2_on_dds_commands_go_out_reports_come_back_and_the_unserved_robot_fails() {
+    exercise(Middleware::Ros2 { domain: DDS_DOMAIN, rmw: Rmw::Dds }, |run, _| {
+        use dexter_fleet::bus::ros2::msgs;
+        use dexter_fleet::ros2_client::dds::{Context, ContextOptions};
+        use dexter_fleet::ros2_client::qos::WhenFull;
+        use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+        let context = Context::with_options(ContextOptions::new().domain_id(DDS_DOMAIN)).unwrap();
+        let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+        let mut node = context.new_node(NodeName::new("/", "stranger").unwrap(), options).unwrap();
+        let topic = node
+            .create_topic(
+                &Name::parse("/dexter/toy/a/plan").unwrap(),
+                MessageTypeName::new("dexter_msgs", "Plan"),
+                // A reliable reader matches only reliable writers.
+                &QosProfile::default().reliability_reliable(WhenFull::Block),
+            )
+            .unwrap();
+        let plans = node.create_publisher::<msgs::Plan>(&topic, None).unwrap();
+        let garbage = node.create_publisher::<String>(&topic, None).unwrap();
+        // Until the agent's subscription is discovered, and our writers with it.
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while node.subscription_count("/dexter/toy/a/plan") == 0 && std::time::Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        old_plans_and_garbage(
+            run,
+            |plan| plans.publish(plan).unwrap(),
+            || garbage.publish("oops".into()).unwrap(),
+        );
+    });
+}
+
+/// Plans numbered 0 and 1 to robot `a` of `run` through `plan`, then
+/// garbage through `garbage`; then time for them to arrive.
+#[cfg(feature = "ros2")]
+fn old_plans_and_garbage(
+    run: &str,
+    plan: impl Fn(dexter_fleet::bus::ros2::msgs::Plan),
+    garbage: impl FnOnce(),
+) {
+    use dexter_fleet::bus::ros2::msgs;
+    for seq in [0, 1] {
+        let command = msgs::Command { kind: msgs::MOVE_TO, x: 9.0, y: 9.0, subtask: String::new() };
+        plan(msgs::Plan {
+            schema: "dexter-fleet/1".into(),
+            run: run.into(),
+            seq,
+            time: 0.0,
+            commands: vec![command],
+        });
+    }
+    garbage();
+    std::thread::sleep(Duration::from_millis(500));
+}
+
+/// The DDS domain of this file's tests: a port range of its own.
+#[cfg(feature = "ros2")]
+const DDS_DOMAIN: u16 = 57;
 
 fn exercise(middleware: Middleware, stranger: Stranger) {
     let garbled = match middleware {
         Middleware::Zenoh => "not JSON",
         Middleware::Ros2 { .. } => "deserialization",
     };
+    // DDS discovers its peers: no endpoints.
+    let discovered = matches!(middleware, Middleware::Ros2 { rmw: Rmw::Dds, .. });
+    let given = move |endpoint: &String| if discovered { Vec::new() } else { vec![endpoint.clone()] };
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     // The agent listens too, so a stranger can reach it directly.
@@ -147,8 +206,8 @@ fn exercise(middleware: Middleware, stranger: Stranger) {
                 robots: vec!["a".into(), "b".into()],
                 mission: Some("toy".into()),
                 middleware,
-                listen: vec![listen],
-                connect: vec![endpoint],
+                listen: given(&listen),
+                connect: given(&endpoint),
                 tick: Duration::from_millis(10),
             };
             let mut open = |_: &serde_json::Value| -> Result<Box<dyn World>, String> {
@@ -167,7 +226,7 @@ fn exercise(middleware: Middleware, stranger: Stranger) {
             scenario: serde_json::json!({}),
             join_timeout: Duration::from_secs(3),
             middleware,
-            listen: vec![endpoint],
+            listen: given(&endpoint),
             connect: Vec::new(),
         },
         &mut |line| joined.push(line.to_string()),

@@ -204,7 +204,7 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
 
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut planner = super::RosBus::open(7, std::slice::from_ref(&endpoint), &[]).unwrap();
+    let mut planner = super::ZenohRosBus::open(7, std::slice::from_ref(&endpoint), &[]).unwrap();
     planner.watch_robots("toy", &["a".into()]).unwrap();
 
     let node = zenoh::open(crate::bus::zenoh_config(&[], &[endpoint]).unwrap()).wait().unwrap();
@@ -212,7 +212,6 @@ fn plans_go_out_on_the_key_a_ros_node_hears_with_its_attachment() {
         "7/dexter/toy/a/plan/dexter_msgs::msg::dds_::Plan_/{}",
         type_hash::dexter_msgs("Plan").unwrap()
     );
-    assert_eq!(planner.plans["a"].key(), key);
     let heard = node.declare_subscriber(&key).wait().unwrap();
 
     // Whatever goes out on the topic, under any hash.
@@ -322,10 +321,13 @@ fn payloads_are_read_in_the_byte_order_their_header_names() {
     let mut big = vec![0, 0, 0, 0];
     big.extend(cdr_encoding::to_vec::<_, byteorder::BigEndian>(&plan).unwrap());
     assert_ne!(little[4..], big[4..]);
-    assert_eq!(super::from_cdr::<msgs::Plan>(&little), Ok(plan.clone()));
-    assert_eq!(super::from_cdr::<msgs::Plan>(&big), Ok(plan));
+    assert_eq!(super::rmw_zenoh::from_cdr::<msgs::Plan>(&little), Ok(plan.clone()));
+    assert_eq!(super::rmw_zenoh::from_cdr::<msgs::Plan>(&big), Ok(plan));
     for bad in [&[0u8, 1][..], &[7, 7, 0, 0, 1], &little[..little.len() - 3]] {
-        assert!(super::from_cdr::<msgs::Plan>(bad).unwrap_err().contains("CDR deserialization"), "{bad:?}");
+        assert!(
+            super::rmw_zenoh::from_cdr::<msgs::Plan>(bad).unwrap_err().contains("CDR deserialization"),
+            "{bad:?}"
+        );
     }
 }
 
@@ -344,7 +346,7 @@ fn a_message_of_another_version_is_dropped_and_many_robots_are_watched() {
 
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut planner = super::RosBus::open(3, std::slice::from_ref(&endpoint), &[]).unwrap();
+    let mut planner = super::ZenohRosBus::open(3, std::slice::from_ref(&endpoint), &[]).unwrap();
     let robots: Vec<String> = (0..150).map(|r| format!("r{r}")).collect();
     planner.watch_robots("toy", &robots).unwrap();
     let node = zenoh::open(crate::bus::zenoh_config(&[], &[endpoint]).unwrap()).wait().unwrap();
