@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dexter_fleet::agent::{self, AgentOptions};
-use dexter_fleet::bus::Middleware;
+use dexter_fleet::bus::{Middleware, Rmw};
 use dexter_fleet::link::{FleetLink, FleetOptions};
 use dexter_runtime::run::world::World;
 
@@ -18,19 +18,45 @@ use crate::run::LinkArgs;
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
 /// The middleware: dexter's own keys, or ROS 2 in the domain
-/// `ROS_DOMAIN_ID` names (0 when unset), as ROS's own tools do.
+/// `ROS_DOMAIN_ID` names (0 when unset) over the transport
+/// `RMW_IMPLEMENTATION` names (`rmw_zenoh_cpp` when unset, a DDS one for
+/// DDS), as ROS's own tools read them.
 fn middleware(ros2: bool) -> Result<Middleware, String> {
     if !ros2 {
         return Ok(Middleware::Zenoh);
     }
-    let domain = match std::env::var("ROS_DOMAIN_ID") {
-        Ok(text) if !text.trim().is_empty() => match text.trim().parse::<u16>() {
+    let set = |name: &str| std::env::var(name).ok().filter(|text| !text.trim().is_empty());
+    let domain = match set("ROS_DOMAIN_ID") {
+        Some(text) => match text.trim().parse::<u16>() {
             Ok(domain) if domain <= 232 => domain,
             _ => return Err(format!("ROS_DOMAIN_ID is `{text}`: a ROS domain is a number from 0 to 232")),
         },
-        _ => 0,
+        None => 0,
     };
-    Ok(Middleware::Ros2 { domain })
+    let rmw = match set("RMW_IMPLEMENTATION").as_deref().map(str::trim) {
+        None | Some("rmw_zenoh_cpp") => Rmw::Zenoh,
+        Some("rmw_fastrtps_cpp" | "rmw_fastrtps_dynamic_cpp" | "rmw_cyclonedds_cpp" | "rmw_connextdds") => {
+            Rmw::Dds
+        }
+        Some(other) => {
+            return Err(format!(
+                "RMW_IMPLEMENTATION is `{other}`: dexter speaks rmw_zenoh_cpp (Zenoh) or DDS (rmw_fastrtps_cpp, \
+                 rmw_cyclonedds_cpp, rmw_connextdds)"
+            ));
+        }
+    };
+    Ok(Middleware::Ros2 { domain, rmw })
+}
+
+/// The endpoints a side opens when it was given none: the default one over
+/// Zenoh, none over DDS, which discovers its peers.
+fn endpoints_or(middleware: &Middleware, given: &[String], others: &[String]) -> Vec<String> {
+    let discovered = matches!(middleware, Middleware::Ros2 { rmw: Rmw::Dds, .. });
+    if given.is_empty() && others.is_empty() && !discovered {
+        vec![DEFAULT_ENDPOINT.into()]
+    } else {
+        given.to_vec()
+    }
 }
 
 /// The planner's side: waits for the agents, then is the run's world.
@@ -47,16 +73,20 @@ pub fn open(
     }
     let scenario: serde_json::Value =
         serde_json::from_str(scenario).map_err(|e| format!("the scenario is not JSON: {e}"))?;
-    let listen = if link.listen.is_empty() && link.connect.is_empty() {
-        vec![DEFAULT_ENDPOINT.into()]
-    } else {
-        link.listen.clone()
-    };
+    let middleware = middleware(link.ros2)?;
+    let listen = endpoints_or(&middleware, &link.listen, &link.connect);
     if !quiet {
+        let (over, on) = match &middleware {
+            Middleware::Zenoh => ("", None),
+            Middleware::Ros2 { rmw: Rmw::Zenoh, .. } => (" over ROS 2", None),
+            Middleware::Ros2 { domain, rmw: Rmw::Dds } => {
+                (" over ROS 2", Some(format!("DDS, domain {domain}")))
+            }
+        };
+        let on =
+            on.unwrap_or_else(|| listen.iter().chain(&link.connect).cloned().collect::<Vec<_>>().join(", "));
         eprintln!(
-            "fleet: mission `{mission}`{} on {}, waiting up to {:.0} s for {} robots",
-            if link.ros2 { " over ROS 2" } else { "" },
-            listen.iter().chain(&link.connect).cloned().collect::<Vec<_>>().join(", "),
+            "fleet: mission `{mission}`{over} on {on}, waiting up to {:.0} s for {} robots",
             link.join_timeout,
             robots.len()
         );
@@ -67,7 +97,7 @@ pub fn open(
         pace,
         scenario,
         join_timeout: Duration::from_secs_f64(link.join_timeout),
-        middleware: middleware(link.ros2)?,
+        middleware,
         listen,
         connect: link.connect.clone(),
     };
@@ -108,11 +138,6 @@ pub fn robot(args: &RobotArgs) -> ExitCode {
             }
         }
     });
-    let connect = if args.connect.is_empty() && args.listen.is_empty() {
-        vec![DEFAULT_ENDPOINT.to_string()]
-    } else {
-        args.connect.to_vec()
-    };
     let middleware = match middleware(args.ros2) {
         Ok(middleware) => middleware,
         Err(e) => {
@@ -120,6 +145,7 @@ pub fn robot(args: &RobotArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let connect = endpoints_or(&middleware, args.connect, args.listen);
     let options = AgentOptions {
         robots: args.ids.to_vec(),
         mission: args.mission.map(str::to_string),

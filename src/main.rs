@@ -229,10 +229,12 @@ enum Command {
         #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "HOST:PORT")]
         live: Option<String>,
         /// `sim` (the simulator plays every robot), `zenoh` (the robots are agents on the
-        /// network: `dexterc robot`) or `ros2` (the same over ROS 2 topics, `ROS_DOMAIN_ID`).
+        /// network: `dexterc robot`) or `ros2` (the same over ROS 2 topics, `ROS_DOMAIN_ID`;
+        /// `RMW_IMPLEMENTATION` rmw_zenoh_cpp, the default, or a DDS one).
         #[arg(long, value_enum, default_value = "sim")]
         fleet: FleetKind,
-        /// With `--fleet zenoh|ros2`: the endpoints to listen on (default tcp/127.0.0.1:7447).
+        /// With `--fleet zenoh|ros2`: the endpoints to listen on (default tcp/127.0.0.1:7447;
+        /// none over DDS, which discovers its peers).
         #[arg(long)]
         listen: Vec<String>,
         /// With `--fleet zenoh|ros2`: endpoints to connect to (a router, or agents that listen).
@@ -266,8 +268,8 @@ enum Command {
         /// Endpoints to listen on, for a planner that connects.
         #[arg(long)]
         listen: Vec<String>,
-        /// `zenoh` (dexter's own keys) or `ros2` (ROS 2 topics, `ROS_DOMAIN_ID`), as the planner's
-        /// `--fleet`.
+        /// `zenoh` (dexter's own keys) or `ros2` (ROS 2 topics, `ROS_DOMAIN_ID`,
+        /// `RMW_IMPLEMENTATION`), as the planner's `--fleet`.
         #[arg(long, value_enum, default_value = "zenoh")]
         link: LinkKind,
         /// The world simulator plugin the agent plays its robots in.

@@ -5,7 +5,8 @@
 //! its robots lost and their work done by the others; malformed and
 //! old-version messages dropped with a log line; a planner restarted while
 //! the agents stay up. Over ROS 2 topics (`--fleet ros2`), scenario I to
-//! the end with an agent killed and bad messages on a status topic.
+//! the end with an agent killed and bad messages on a status topic, as
+//! `rmw_zenoh` carries them and over DDS (`RMW_IMPLEMENTATION`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -38,10 +39,17 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-/// A `dexterc` process whose stderr goes to a file in `dir`.
-fn spawn(dir: &Path, name: &str, args: &[&str]) -> Child {
+/// A `dexterc` process whose stderr goes to a file in `dir`, its ROS
+/// transport the one `link` names.
+fn spawn(dir: &Path, name: &str, args: &[String], link: Link) -> Child {
     let stderr = std::fs::File::create(dir.join(format!("{name}.stderr"))).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_dexterc"))
+    let mut command = Command::new(env!("CARGO_BIN_EXE_dexterc"));
+    if link == "ros2-dds" {
+        command.env("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp").env("ROS_DOMAIN_ID", DDS_DOMAIN.to_string());
+    } else {
+        command.env_remove("RMW_IMPLEMENTATION").env_remove("ROS_DOMAIN_ID");
+    }
+    command
         .current_dir(root())
         .args(args)
         .env("NO_COLOR", "1")
@@ -54,16 +62,31 @@ fn spawn(dir: &Path, name: &str, args: &[&str]) -> Child {
         .unwrap()
 }
 
-/// The middleware of a test: `zenoh` or `ros2`.
+/// The middleware of a test: `zenoh`, `ros2` (as `rmw_zenoh` carries it)
+/// or `ros2-dds` (ROS 2 over DDS, in the domain [`DDS_DOMAIN`]).
 type Link = &'static str;
 
-fn agent(dir: &Path, name: &str, port: u16, robots: &[&str], link: Link) -> Child {
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut args = vec!["robot", "--link", link, "--connect", &endpoint];
-    for robot in robots {
-        args.extend(["--id", robot]);
+/// The ROS domain of the DDS test: a port range of its own.
+const DDS_DOMAIN: u16 = 61;
+
+/// The `--fleet` or `--link` of `link`, and its endpoint options: DDS
+/// discovers its peers.
+fn link_args(link: Link, endpoint_option: &'static str, port: u16) -> Vec<String> {
+    let name = if link == "ros2-dds" { "ros2" } else { link };
+    let mut args = vec![name.to_string()];
+    if link != "ros2-dds" {
+        args.extend([endpoint_option.to_string(), format!("tcp/127.0.0.1:{port}")]);
     }
-    spawn(dir, name, &args)
+    args
+}
+
+fn agent(dir: &Path, name: &str, port: u16, robots: &[&str], link: Link) -> Child {
+    let mut args = vec!["robot".to_string(), "--link".into()];
+    args.extend(link_args(link, "--connect", port));
+    for robot in robots {
+        args.extend(["--id".into(), robot.to_string()]);
+    }
+    spawn(dir, name, &args, link)
 }
 
 /// The three agents, `agent0` to `agent2`.
@@ -78,21 +101,12 @@ fn all_agents(dir: &Path, port: u16, link: Link) -> Agents {
 }
 
 fn planner(dir: &Path, name: &str, port: u16, link: Link) -> Child {
-    let endpoint = format!("tcp/127.0.0.1:{port}");
     let log = dir.join(format!("{name}.jsonl"));
     let metrics = dir.join(format!("{name}.metrics.json"));
-    spawn(
-        dir,
-        name,
-        &[
-            "run",
-            INDUSTRIAL,
-            "--seed",
-            "7",
-            "--fleet",
-            link,
-            "--listen",
-            &endpoint,
+    let mut args: Vec<String> = ["run", INDUSTRIAL, "--seed", "7", "--fleet"].map(String::from).into();
+    args.extend(link_args(link, "--listen", port));
+    args.extend(
+        [
             "--pace",
             "25",
             "--plan-time",
@@ -103,8 +117,10 @@ fn planner(dir: &Path, name: &str, port: u16, link: Link) -> Child {
             log.to_str().unwrap(),
             "--metrics",
             metrics.to_str().unwrap(),
-        ],
-    )
+        ]
+        .map(String::from),
+    );
+    spawn(dir, name, &args, link)
 }
 
 /// Waits for a process to end, at most `limit`; kills it past that.
@@ -191,11 +207,11 @@ fn kill_last_agent(agents: &mut Agents, log: &Path) -> f64 {
     at_kill
 }
 
-/// The killed agent's robots were lost within 30 s of the kill, did
-/// nothing after, and the log says why.
-fn assert_lost_with_their_agent(log: &[Value], at_kill: f64) {
+/// The killed agent's robots were lost within `within` simulated seconds
+/// of the kill, did nothing after, and the log says why.
+fn assert_lost_with_their_agent(log: &[Value], at_kill: f64, within: f64) {
     let lost = failure_time(log, "suppression_uav_2").expect("the killed agent's robot fails");
-    assert!((at_kill..at_kill + 30.0).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
+    assert!((at_kill..at_kill + within).contains(&lost), "killed after {at_kill} s, lost at {lost} s");
     for robot in AGENTS[2] {
         assert!(started_on(log, robot, lost + 1.0).is_empty(), "{robot} worked after its agent died");
     }
@@ -280,7 +296,7 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
     assert!(status.success(), "{planner}");
     let metrics = metrics(&dir, "planner");
     assert_eq!(metrics["success"], true, "{metrics:#}");
-    assert_lost_with_their_agent(&entries(&log), at_kill);
+    assert_lost_with_their_agent(&entries(&log), at_kill, 30.0);
     let failed: Vec<&str> =
         metrics["robots_failed"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
     assert!(failed.contains(&"suppression_uav_2") && failed.contains(&"firefighting_ugv_2"), "{failed:?}");
@@ -315,50 +331,34 @@ fn a_restarted_planner_finds_the_agents_again() {
 #[cfg(feature = "ros2")]
 #[test]
 fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() {
-    use dexter_fleet::bus::ros2::msgs;
-    use dexter_fleet::ros2_client::zenoh::{Context, ContextOptions};
-    use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+    // Zenoh's session goes with the process: the robots are lost at once.
+    over_ros2("ros2", 30.0);
+}
 
-    let dir = scratch("ros2");
+#[cfg(feature = "ros2")]
+#[test]
+fn over_ros2_on_dds_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() {
+    // A killed DDS participant is heard no more at the end of its lease,
+    // 50 s for RustDDS's, 1250 s of the run at pace 25 (plus a cleanup
+    // round of 2 s).
+    over_ros2("ros2-dds", 25.0 * 55.0);
+}
+
+/// Scenario I over ROS 2 topics to the end with an agent killed; a
+/// stranger's node on the planner's ROS graph puts bytes that are no
+/// Status on one status topic, and a Status of an old schema on another.
+#[cfg(feature = "ros2")]
+fn over_ros2(link: Link, lost_within: f64) {
+    let dir = scratch(link);
     let port = free_port();
-    let mut planners = Agents(vec![planner(&dir, "planner", port, "ros2")]);
+    let mut planners = Agents(vec![planner(&dir, "planner", port, link)]);
     let run = &mut planners.0[0];
-    let mut agents = all_agents(&dir, port, "ros2");
+    let mut agents = all_agents(&dir, port, link);
     let log = dir.join("planner.jsonl");
     wait_until(&log, 20.0);
-    // A stranger's node on the planner's ROS graph: a status topic gets
-    // bytes that are no Status, another a Status of an old schema.
-    let config = dexter_fleet::bus::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
-    let context = Context::with_options(ContextOptions::new().zenoh_config(config)).unwrap();
-    let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
-    let node = context.new_node(NodeName::new("/", "stranger").unwrap(), options).unwrap();
-    let status_topic = |robot: &str| {
-        let name = format!("/dexter/industrial_emergency/{robot}/status");
-        let kind = MessageTypeName::new("dexter_msgs", "Status");
-        node.create_topic(&Name::parse(&name).unwrap(), kind, &QosProfile::default())
-    };
-    let garbage = node.create_publisher::<String>(&status_topic("transport_ugv_1"), None).unwrap();
-    let old = node.create_publisher::<msgs::Status>(&status_topic("transport_ugv_2"), None).unwrap();
-    std::thread::sleep(Duration::from_millis(500)); // routes to the planner
-    garbage.publish("not a status".into()).unwrap();
-    let status = msgs::Status {
-        schema: "dexter-fleet/0".into(),
-        run: run_id(&dir),
-        robot: "transport_ugv_2".into(),
-        agent: "stranger".into(),
-        time: 0.0,
-        has_pose: false,
-        x: 0.0,
-        y: 0.0,
-        subtasks: vec![],
-        detections: vec![],
-        failed: true,
-        refused: vec![],
-    };
-    old.publish(status).unwrap();
-    drop((garbage, old, node, context));
+    stranger_on_status_topics(link, port, &run_id(&dir));
     let at_kill = kill_last_agent(&mut agents, &log);
-    let status = finish(run, Duration::from_secs(150), "the planner", &dir);
+    let status = finish(run, Duration::from_secs(180), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
     assert!(planner.contains("over ROS 2"), "{planner}");
@@ -373,10 +373,109 @@ fn over_ros2_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_messages() 
     // (it was dropped for its schema, as the world line below shows; coming
     // from a stranger agent, it would have been dropped anyway).
     assert_eq!(failure_time(&log, "transport_ugv_2"), None);
-    assert_lost_with_their_agent(&log, at_kill);
+    assert_lost_with_their_agent(&log, at_kill, lost_within);
     let world: Vec<&str> =
         log.iter().filter(|e| e["entry"] == "world").map(|e| e["message"].as_str().unwrap()).collect();
     let topic = "/dexter/industrial_emergency/transport_ugv_1/status";
     assert!(world.iter().any(|m| m.contains(topic) && m.contains("deserialization")), "{world:?}");
     assert!(world.iter().any(|m| m.contains("schema `dexter-fleet/0`")), "{world:?}");
+}
+
+/// A stranger's node sends `not a status` on transport_ugv_1's status topic
+/// and a Status of schema `dexter-fleet/0` on transport_ugv_2's, through
+/// `ros2-client` on `link`'s transport, and leaves.
+#[cfg(feature = "ros2")]
+fn stranger_on_status_topics(link: Link, port: u16, run: &str) {
+    use dexter_fleet::bus::ros2::msgs;
+    use dexter_fleet::ros2_client::qos::WhenFull;
+    use dexter_fleet::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+
+    let old = msgs::Status {
+        schema: "dexter-fleet/0".into(),
+        run: run.into(),
+        robot: "transport_ugv_2".into(),
+        agent: "stranger".into(),
+        time: 0.0,
+        has_pose: false,
+        x: 0.0,
+        y: 0.0,
+        subtasks: vec![],
+        detections: vec![],
+        failed: true,
+        refused: vec![],
+    };
+    let name = |robot: &str| Name::parse(&format!("/dexter/industrial_emergency/{robot}/status")).unwrap();
+    let kind = || MessageTypeName::new("dexter_msgs", "Status");
+    // A reliable reader hears only reliable writers over DDS.
+    let qos = QosProfile::default().reliability_reliable(WhenFull::Block);
+    let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+    let node_name = NodeName::new("/", "stranger").unwrap();
+    if link == "ros2-dds" {
+        use dexter_fleet::ros2_client::dds::{Context, ContextOptions};
+        let context = Context::with_options(ContextOptions::new().domain_id(DDS_DOMAIN)).unwrap();
+        let mut node = context.new_node(node_name, options).unwrap();
+        let garbage_topic = node.create_topic(&name("transport_ugv_1"), kind(), &qos).unwrap();
+        let old_topic = node.create_topic(&name("transport_ugv_2"), kind(), &qos).unwrap();
+        let garbage = node.create_publisher::<String>(&garbage_topic, None).unwrap();
+        let stale = node.create_publisher::<msgs::Status>(&old_topic, None).unwrap();
+        // Until the planner's subscriptions are discovered, our writers with them.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while node.subscription_count("/dexter/industrial_emergency/transport_ugv_2/status") == 0
+            && Instant::now() < deadline
+        {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+        garbage.publish("not a status".into()).unwrap();
+        stale.publish(old).unwrap();
+        std::thread::sleep(Duration::from_millis(500)); // sent before the participant goes
+    } else {
+        use dexter_fleet::ros2_client::zenoh::{Context, ContextOptions};
+        let config = dexter_fleet::bus::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
+        let context = Context::with_options(ContextOptions::new().zenoh_config(config)).unwrap();
+        let node = context.new_node(node_name, options).unwrap();
+        let garbage =
+            node.create_publisher::<String>(&node.create_topic(&name("transport_ugv_1"), kind(), &qos), None);
+        let stale = node.create_publisher::<msgs::Status>(
+            &node.create_topic(&name("transport_ugv_2"), kind(), &qos),
+            None,
+        );
+        std::thread::sleep(Duration::from_millis(500)); // routes to the planner
+        garbage.unwrap().publish("not a status".into()).unwrap();
+        stale.unwrap().publish(old).unwrap();
+    }
+}
+
+/// What ROS's environment says is read as ROS's tools read it, and what
+/// cannot hold is refused before anything opens: a transport dexter does
+/// not speak, a domain out of range, endpoints given to DDS.
+#[cfg(feature = "ros2")]
+#[test]
+fn ros_environment_that_cannot_hold_is_refused() {
+    let cases: [(&str, &str, &[&str], &str); 4] = [
+        ("rmw_connextdds_typo", "0", &[], "RMW_IMPLEMENTATION is `rmw_connextdds_typo`"),
+        ("rmw_zenoh_cpp", "300", &[], "ROS_DOMAIN_ID is `300`"),
+        ("rmw_fastrtps_cpp", "5", &["--connect", "tcp/127.0.0.1:7447"], "--listen and --connect are Zenoh's"),
+        (
+            "rmw_cyclonedds_cpp",
+            "5",
+            &["--listen", "tcp/127.0.0.1:7447"],
+            "--listen and --connect are Zenoh's",
+        ),
+    ];
+    for (rmw, domain, endpoints, said) in cases {
+        let output = Command::new(env!("CARGO_BIN_EXE_dexterc"))
+            .current_dir(root())
+            .args(["robot", "--link", "ros2", "--id", "a"])
+            .args(endpoints)
+            .env("RMW_IMPLEMENTATION", rmw)
+            .env("ROS_DOMAIN_ID", domain)
+            .env("NO_COLOR", "1")
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{rmw} {domain} {endpoints:?}: {stderr}");
+        assert!(stderr.contains(said), "{rmw} {domain} {endpoints:?}: {stderr}");
+    }
 }
