@@ -156,6 +156,39 @@ fn over_ros2_on_dds_commands_go_out_reports_come_back_and_the_unserved_robot_fai
     });
 }
 
+/// Over DDS a robot its agent withdraws, or whose agent's bus goes, is
+/// seen to go at once: not at the participant's lease, 50 s later.
+#[test]
+fn over_ros2_on_dds_a_withdrawn_robot_and_a_closed_agent_go_at_once() {
+    use dexter_fleet::bus::{self, Heard};
+    let ros2 = Middleware::Ros2 { domain: DDS_DOMAIN + 1, rmw: Rmw::Dds };
+    let mut planner = bus::open(&ros2, &[], &[]).unwrap();
+    planner.watch_robots("toy", &["a".into()]).unwrap();
+    let mut seen = |alive: bool, limit: Duration| {
+        let deadline = std::time::Instant::now() + limit;
+        while std::time::Instant::now() < deadline {
+            let heard = planner.take();
+            if heard
+                .iter()
+                .any(|h| matches!(h, Heard::Alive { robot, alive: a } if robot == "a" && *a == alive))
+            {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        false
+    };
+    let mut agent = bus::open(&ros2, &[], &[]).unwrap();
+    agent.serve("toy", "a").unwrap();
+    assert!(seen(true, Duration::from_secs(10)), "the served robot never came");
+    agent.withdraw("toy", "a");
+    assert!(seen(false, Duration::from_secs(3)), "the withdrawn robot did not go");
+    agent.serve("toy", "a").unwrap();
+    assert!(seen(true, Duration::from_secs(10)), "the robot served again never came");
+    drop(agent);
+    assert!(seen(false, Duration::from_secs(3)), "the closed agent's robot did not go");
+}
+
 /// Plans numbered 0 and 1 to robot `a` of `run` through `plan`, then
 /// garbage through `garbage`; then time for them to arrive.
 #[cfg(feature = "ros2")]

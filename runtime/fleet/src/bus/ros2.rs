@@ -66,13 +66,16 @@ pub trait Transport: Send + 'static {
         kind: &str,
         read: Read<M>,
     ) -> Result<(), String>;
-    /// How many publishers of other processes' `topic` has in the graph.
-    fn publisher_count(&self, topic: &str) -> usize;
+    /// Which of `topics` have a publisher of another process in the graph,
+    /// in their order: one look at the graph for all of them.
+    fn published(&self, topics: &[&str]) -> Vec<bool>;
 }
 
 /// The fleet's messages as ROS 2 topics, over the transport `T`.
+///
+/// The transport is the last field, so its entities (publishers among
+/// them) go before it does, while it can still tell the graph they went.
 pub struct RosBus<T: Transport> {
-    transport: T,
     /// What the subscriptions heard, in arrival order: the transport puts it
     /// in from its own threads as it comes, so the queue is never full and
     /// never stalls the network, whatever the event loop is busy with.
@@ -85,6 +88,7 @@ pub struct RosBus<T: Transport> {
     /// An agent's robots: whether each is heard, and its status publisher
     /// while it is alive.
     served: BTreeMap<(String, String), Option<StatusOut>>,
+    transport: T,
 }
 
 /// One robot's status publisher.
@@ -118,13 +122,8 @@ impl DdsRosBus {
 impl<T: Transport> RosBus<T> {
     fn over(open: impl FnOnce(mpsc::Sender<Heard>) -> Result<T, String>) -> Result<RosBus<T>, String> {
         let (heard_in, heard) = mpsc::channel();
-        Ok(RosBus {
-            transport: open(heard_in)?,
-            heard,
-            plans: BTreeMap::new(),
-            robots: Vec::new(),
-            served: BTreeMap::new(),
-        })
+        let transport = open(heard_in)?;
+        Ok(RosBus { heard, plans: BTreeMap::new(), robots: Vec::new(), served: BTreeMap::new(), transport })
     }
 
     /// Waits up to `limit` for the next message heard (liveliness is
@@ -243,10 +242,13 @@ impl<T: Transport> Bus for RosBus<T> {
         // Liveliness is looked at first and what arrived taken after it, so
         // every report a robot sent before its publisher went is in this
         // batch, ahead of its going (`FleetLink::drain` orders reports before
-        // liveliness for every bus).
+        // liveliness for every bus). Over DDS the two come by different
+        // paths, so a report can still trail its robot's going by a wake-up
+        // of the reading thread.
+        let topics: Vec<&str> = self.robots.iter().map(|w| w.topic.as_str()).collect();
+        let published = self.transport.published(&topics);
         let mut changes = Vec::new();
-        for watched in &mut self.robots {
-            let alive = self.transport.publisher_count(&watched.topic) > 0;
+        for (watched, alive) in self.robots.iter_mut().zip(published) {
             if alive != watched.alive {
                 watched.alive = alive;
                 changes.push(Heard::Alive { robot: watched.robot.clone(), alive });

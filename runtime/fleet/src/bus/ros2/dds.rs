@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::mio1::event::Source;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Registry, Token, Waker};
@@ -46,7 +46,7 @@ impl Dds {
         let node = context
             .new_node(super::node_name()?, super::node_options())
             .map_err(|e| format!("cannot create the ROS node: {e}"))?;
-        Ok(Dds { reading: Reading::start()?, node, heard, _context: context })
+        Ok(Dds { reading: Reading::start(heard.clone())?, node, heard, _context: context })
     }
 
     fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::dds::rustdds::Topic, String> {
@@ -117,9 +117,23 @@ impl Transport for Dds {
         Ok(())
     }
 
-    fn publisher_count(&self, topic: &str) -> usize {
-        self.node.publisher_count(topic)
+    fn published(&self, topics: &[&str]) -> Vec<bool> {
+        // One copy of the discovered writers for every topic: it is taken
+        // under the participant's locks, and a planner looks at each step.
+        let writers: std::collections::BTreeSet<String> = self
+            ._context
+            .domain_participant()
+            .discovered_writers()
+            .into_iter()
+            .map(|w| w.publication_topic_data.topic_name)
+            .collect();
+        topics.iter().map(|topic| writers.contains(&dds_topic_name(topic))).collect()
     }
+}
+
+/// The DDS name of the ROS topic `topic`, as ROS 2 mangles it.
+fn dds_topic_name(topic: &str) -> String {
+    format!("rt/{}", topic.trim_start_matches('/'))
 }
 
 /// RustDDS's reason a sample could not be read, without the topic and type
@@ -139,30 +153,38 @@ struct Reading {
     waker: Arc<Waker>,
     next: usize,
     new: mpsc::Sender<(Token, Drain)>,
-    stop: Arc<AtomicBool>,
+    stopping: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
 const WAKE: Token = Token(0);
 
+/// Every subscription is swept this often as well, whatever wakes the
+/// thread, so a wake-up RustDDS did not give delays data no longer.
+const SWEEP: Duration = Duration::from_millis(500);
+
 impl Reading {
-    fn start() -> Result<Reading, String> {
+    /// Starts the thread; it says on `heard` if it has to stop.
+    fn start(heard: mpsc::Sender<Heard>) -> Result<Reading, String> {
         let cannot = |e: std::io::Error| format!("cannot start reading DDS: {e}");
         let mut poll = Poll::new().map_err(cannot)?;
         let registry = poll.registry().try_clone().map_err(cannot)?;
         let waker = Arc::new(Waker::new(poll.registry(), WAKE).map_err(cannot)?);
         let (new, added) = mpsc::channel::<(Token, Drain)>();
-        let stop = Arc::new(AtomicBool::new(false));
-        let stopped = stop.clone();
+        let stopping = Arc::new(AtomicBool::new(false));
+        let stopped = stopping.clone();
         let thread = std::thread::Builder::new()
             .name("dds-reading".into())
             .spawn(move || {
                 let mut drains: BTreeMap<Token, Drain> = BTreeMap::new();
                 let mut events = Events::with_capacity(256);
+                let mut swept = Instant::now();
                 while !stopped.load(Ordering::SeqCst) {
-                    if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(500)))
+                    if let Err(e) = poll.poll(&mut events, Some(SWEEP))
                         && e.kind() != std::io::ErrorKind::Interrupted
                     {
+                        let why = format!("DDS subscriptions are no longer read: {e}");
+                        let _ = heard.send(Heard::Dropped { on: "ROS 2 over DDS".into(), why });
                         return;
                     }
                     // Data that came before it was registered, too.
@@ -170,10 +192,9 @@ impl Reading {
                         drain();
                         drains.insert(token, drain);
                     }
-                    if events.is_empty() {
-                        // A wake-up RustDDS did not give is never waited for
-                        // long.
+                    if swept.elapsed() >= SWEEP {
                         drains.values_mut().for_each(|drain| drain());
+                        swept = Instant::now();
                     }
                     for event in &events {
                         if let Some(drain) = drains.get_mut(&event.token()) {
@@ -183,7 +204,7 @@ impl Reading {
                 }
             })
             .map_err(cannot)?;
-        Ok(Reading { registry, waker, next: 1, new, stop, thread: Some(thread) })
+        Ok(Reading { registry, waker, next: 1, new, stopping, thread: Some(thread) })
     }
 
     /// A token for `subscription`, which wakes the thread when data comes.
@@ -205,7 +226,7 @@ impl Reading {
 
 impl Drop for Reading {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::SeqCst);
+        self.stopping.store(true, Ordering::SeqCst);
         let _ = self.waker.wake();
         if let Some(thread) = self.thread.take() {
             let _ = thread.join();

@@ -166,8 +166,8 @@ impl Transport for RmwZenoh {
         Ok(Box::new(Sender { _graph: graph, gid, data: Mutex::new((data, 0)), message: PhantomData }))
     }
 
-    fn publisher_count(&self, topic: &str) -> usize {
-        self.context.publisher_count(topic)
+    fn published(&self, topics: &[&str]) -> Vec<bool> {
+        topics.iter().map(|topic| self.context.publisher_count(topic) > 0).collect()
     }
 }
 
