@@ -17,7 +17,7 @@
 //! of its participant's lease over DDS).
 //!
 //! [`RosBus`] is the fleet's side of it and is the same over both: a
-//! [`Transport`] only publishes, subscribes and counts a topic's
+//! [`Transport`] only publishes, subscribes and tells which topics have
 //! publishers.
 
 pub mod dds;
