@@ -12,7 +12,7 @@ use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
 
 use super::bound::Bounds;
-use super::greedy::{Rng, best_rule, decode, random_genome, tails};
+use super::greedy::{Genome, Rng, best_rule, decode, random_genome, tails};
 use super::local::{Improver, genome_of_plan, makespan, warm_genomes};
 use super::lp;
 use super::partial::Partial;
@@ -284,13 +284,26 @@ pub fn solve(
     let greedy_makespan = makespan(&partial);
     let mut best = Some(partial);
     let mut best_genome = Some(genome);
+    // A warm start's second search starts from the best of its genomes
+    // with the robots left to the decoder.
+    let mut unpinned: Option<(f64, Genome)> = None;
     if let Some((previous, plan)) = &options.warm_start {
         for genome in warm_genomes(problem, previous, plan) {
+            let free = Genome { robot: vec![super::partial::NONE; genome.robot.len()], ..genome.clone() };
+            let free_makespan = makespan(&decode(problem, &free));
+            if unpinned.as_ref().is_none_or(|(m, _)| free_makespan < *m) {
+                unpinned = Some((free_makespan, free));
+            }
             let partial = decode(problem, &genome);
             if best.as_ref().is_none_or(|b| makespan(&partial) <= makespan(b)) {
                 best = Some(partial);
                 best_genome = Some(genome);
             }
+        }
+        if let Some((free_makespan, free)) = &unpinned
+            && best.as_ref().is_some_and(|b| *free_makespan < makespan(b) - EPS)
+        {
+            best = Some(decode(problem, free));
         }
     }
     let (Some(best), Some(best_genome)) = (best, best_genome) else {
@@ -319,11 +332,18 @@ pub fn solve(
     solver.report("greedy", true);
     // A few local searches side by side, from the same start with their own
     // seeds; after each round the worst restarts from the best one's plan.
-    // A warm start is already good: one search refines it fastest.
-    let population = if options.warm_start.is_some() { 1 } else { 4 };
+    // A warm start is already good: two searches, one from the old plan's
+    // robots and one from the decoder's choice of them, reach a cold
+    // solve's plan soonest on the benchmark (fewer re-plans past 10% of the
+    // cold time than one search from the old robots).
+    let population = if options.warm_start.is_some() { 2 } else { 4 };
     let mut improvers: Vec<Improver> = (0..population)
         .map(|k| {
-            Improver::new(problem, best_genome.clone(), options.seed.wrapping_mul(31).wrapping_add(k as u64))
+            let start = match (&unpinned, k) {
+                (Some((_, free)), 1) => free.clone(),
+                _ => best_genome.clone(),
+            };
+            Improver::new(problem, start, options.seed.wrapping_mul(31).wrapping_add(k as u64))
         })
         .collect();
     let mut rng = Rng::new(options.seed.wrapping_add(1));
