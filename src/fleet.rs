@@ -41,7 +41,7 @@ fn middleware(ros2: bool) -> Result<Middleware, String> {
         Some(other) => {
             return Err(format!(
                 "RMW_IMPLEMENTATION is `{other}`: dexter speaks rmw_zenoh_cpp (Zenoh) or DDS (rmw_fastrtps_cpp, \
-                 rmw_cyclonedds_cpp, rmw_connextdds)"
+                 rmw_fastrtps_dynamic_cpp, rmw_cyclonedds_cpp, rmw_connextdds)"
             ));
         }
     };

@@ -36,7 +36,7 @@ pub struct Dds {
     reading: Reading,
     node: Node,
     heard: mpsc::Sender<Heard>,
-    _context: Context,
+    context: Context,
 }
 
 impl Dds {
@@ -46,7 +46,7 @@ impl Dds {
         let node = context
             .new_node(super::node_name()?, super::node_options())
             .map_err(|e| format!("cannot create the ROS node: {e}"))?;
-        Ok(Dds { reading: Reading::start(heard.clone())?, node, heard, _context: context })
+        Ok(Dds { reading: Reading::start(heard.clone())?, node, heard, context })
     }
 
     fn topic(&self, topic: &str, kind: &str) -> Result<ros2_client::dds::rustdds::Topic, String> {
@@ -121,7 +121,7 @@ impl Transport for Dds {
         // One copy of the discovered writers for every topic: it is taken
         // under the participant's locks, and a planner looks at each step.
         let writers: std::collections::BTreeSet<String> = self
-            ._context
+            .context
             .domain_participant()
             .discovered_writers()
             .into_iter()
