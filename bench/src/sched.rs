@@ -9,6 +9,9 @@
 //! instead (cold solves only); `--tiny` takes the instances of `tiny/`.
 //! `--moves N` measures the local search alone: N moves from the priority
 //! rules' plan per instance, the same moves whatever the machine, timed.
+//! With `BENCH_VERBOSE` set, each improvement of the cold solve goes to
+//! stderr, and when the changed instance's cold and warm solves found their
+//! plans (a warm miss whose cold plan came late is a search that stalled).
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [FILTER]`
 
@@ -171,6 +174,14 @@ fn main() {
             ..options.clone()
         };
         let warm = solve(&changed, &warm_options, |_| {}).expect("solvable");
+        if verbose {
+            eprintln!(
+                "  +1 cold found its plan after {:.3} s; warm {:.3} after {:.3} s",
+                changed_cold.found_after.as_secs_f64(),
+                warm.plan.makespan,
+                warm.found_after.as_secs_f64()
+            );
+        }
         let cold_time = changed_cold.elapsed.as_secs_f64();
         println!(
             "{columns} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6}",
