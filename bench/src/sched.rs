@@ -10,8 +10,8 @@
 //! `--moves N` measures the local search alone: N moves from the priority
 //! rules' plan per instance, the same moves whatever the machine, timed.
 //! With `BENCH_VERBOSE` set, each improvement of the cold solve goes to
-//! stderr, and when the changed instance's cold and warm solves found their
-//! plans (a warm miss whose cold plan came late is a search that stalled).
+//! stderr, and so does when the changed instance's cold and warm solves
+//! found their plans.
 //!
 //! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [FILTER]`
 
