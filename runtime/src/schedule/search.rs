@@ -286,13 +286,13 @@ pub fn solve(
     let mut best_genome = Some(genome);
     // A warm start's second search starts from the best of its genomes
     // with the robots left to the decoder.
-    let mut unpinned: Option<(f64, Genome)> = None;
+    let mut unpinned: Option<(Partial, Genome)> = None;
     if let Some((previous, plan)) = &options.warm_start {
         for genome in warm_genomes(problem, previous, plan) {
             let free = Genome { robot: vec![super::partial::NONE; genome.robot.len()], ..genome.clone() };
-            let free_makespan = makespan(&decode(problem, &free));
-            if unpinned.as_ref().is_none_or(|(m, _)| free_makespan < *m) {
-                unpinned = Some((free_makespan, free));
+            let free_partial = decode(problem, &free);
+            if unpinned.as_ref().is_none_or(|(p, _)| makespan(&free_partial) < makespan(p)) {
+                unpinned = Some((free_partial, free));
             }
             let partial = decode(problem, &genome);
             if best.as_ref().is_none_or(|b| makespan(&partial) <= makespan(b)) {
@@ -300,10 +300,10 @@ pub fn solve(
                 best_genome = Some(genome);
             }
         }
-        if let Some((free_makespan, free)) = &unpinned
-            && best.as_ref().is_some_and(|b| *free_makespan < makespan(b) - EPS)
+        if let Some((free_partial, _)) = &unpinned
+            && best.as_ref().is_some_and(|b| makespan(free_partial) < makespan(b) - EPS)
         {
-            best = Some(decode(problem, free));
+            best = Some(free_partial.clone());
         }
     }
     let (Some(best), Some(best_genome)) = (best, best_genome) else {
