@@ -321,6 +321,11 @@ impl World for Recorded {
     fn maintain(&mut self) -> Vec<String> {
         self.world.maintain()
     }
+
+    fn replay(&mut self, dt: f64) -> Result<(), WorldError> {
+        // Recorded when it was first taken.
+        self.world.replay(dt)
+    }
 }
 
 /// An MCAP error with the cause underneath it (the OS's, for I/O).

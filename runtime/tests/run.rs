@@ -20,7 +20,8 @@ use dexter_runtime::run::metrics::Metrics;
 use dexter_runtime::run::safety::MissionCheck;
 use dexter_runtime::run::verify::{Approver, AutoApprove, Script};
 use dexter_runtime::run::world::{
-    Command, CommandKind, Detection, Observations, Saved, SubtaskState, SubtaskStatus, World, WorldError,
+    Checkpointed, Command, CommandKind, Detection, Observations, Saved, SubtaskState, SubtaskStatus, World,
+    WorldError,
 };
 use dexter_runtime::run::{Names, Options, Run, Setup};
 use dexter_runtime::scene::Site;
@@ -387,4 +388,44 @@ fn a_task_that_must_wait_for_an_impossible_one_is_never_started() {
     assert!(!started("restore_power"), "power went on over an uninspected plant");
     assert!(started("extinguish(fire_x)") && started("rescue(victim_x)"), "the rest goes on");
     assert!(metrics.violations.iter().any(|v| v == "inspect was not completed"), "{:?}", metrics.violations);
+}
+
+#[test]
+fn a_restored_world_is_brought_forward_to_where_it_was() {
+    let model = model();
+    let site = Site::initial(&model);
+    let (a, b) = (site.robots[0].id.clone(), site.robots[1].id.clone());
+    let commands = [
+        vec![Command { robot: a.clone(), kind: CommandKind::MoveTo([30.0, 5.0]) }],
+        vec![Command { robot: b.clone(), kind: CommandKind::Start("survey:s1".into()) }],
+        vec![Command { robot: a.clone(), kind: CommandKind::Stop }],
+    ];
+    // The same commands and steps to a world that never loses its state and
+    // to one that loses it on its eighth step and is restored from a save
+    // taken after its first.
+    let mut steady = Toy::new(&site);
+    let mut lossy = Toy::new(&site);
+    lossy.lose_at = vec![8];
+    let mut world = Checkpointed::new(&mut lossy);
+    for step in 1..=10 {
+        if let Some(batch) = commands.get(step % 4) {
+            steady.apply(batch).unwrap();
+            world.apply(batch).unwrap();
+        }
+        let expected = steady.step(1.0).unwrap();
+        let observed = match world.step(1.0) {
+            Ok(o) => o,
+            Err(WorldError::Lost(_)) => {
+                world.restore_last().unwrap();
+                world.step(1.0).unwrap()
+            }
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(observed, expected, "step {step}");
+        if step == 1 {
+            world.checkpoint();
+        }
+    }
+    drop(world);
+    assert_eq!(serde_json::to_value(&lossy).unwrap(), serde_json::to_value(&steady).unwrap());
 }

@@ -58,7 +58,8 @@ pub struct Options {
     pub greedy: bool,
     /// Baseline: run generation at every event, whatever the policy says.
     pub generate_every_event: bool,
-    /// Save the world every this many steps, to restart from after a crash.
+    /// Save the world every this many steps (and after a hot swap), to
+    /// restart from after a crash; the steps since are replayed.
     pub save_every: u32,
 }
 
@@ -72,7 +73,7 @@ impl Default for Options {
             idle_stop: 120.0,
             greedy: false,
             generate_every_event: false,
-            save_every: 1,
+            save_every: 60,
         }
     }
 }
@@ -289,7 +290,8 @@ impl<'a, 'h> Run<'a, 'h> {
         if !events.is_empty() {
             self.respond(events);
         }
-        let mut saved = None;
+        let mut world = world::Checkpointed::new(world);
+        let world = &mut world;
         let mut steps = 0u32;
         let mut idle_since: Option<f64> = None;
         let reason = loop {
@@ -319,16 +321,18 @@ impl<'a, 'h> Run<'a, 'h> {
                     format!("nothing could be done for {} s, {undone} tasks left", self.options.idle_stop)
                 };
             }
-            for message in world.maintain() {
+            let messages = world.maintain();
+            // Also after a hot swap, so that a restore goes to the new build.
+            let swapped = !messages.is_empty();
+            for message in messages {
                 (self.journal)(&Entry::World { t: self.now, message });
             }
-            // Saved after the commands went out: a restore must not lose them.
-            if self.options.save_every > 0 && steps.is_multiple_of(self.options.save_every) {
-                saved = world.save().ok().or(saved);
+            if self.options.save_every > 0 && (swapped || steps.is_multiple_of(self.options.save_every)) {
+                world.checkpoint();
             }
             let observations = match world.step(self.options.step) {
                 Ok(o) => o,
-                Err(error) => match self.recover(world, &saved, error) {
+                Err(error) => match self.recover(world, error) {
                     Ok(o) => o,
                     Err(reason) => break reason,
                 },
@@ -352,22 +356,30 @@ impl<'a, 'h> Run<'a, 'h> {
         self.finish(reason, wall.elapsed())
     }
 
-    /// A world that lost its state is restored from the last save and the
-    /// step tried again, once.
+    /// A world that lost its state is restored from the last save, brought
+    /// forward by what came after it, and the step tried again, once.
     fn recover(
         &mut self,
-        world: &mut dyn World,
-        saved: &Option<world::Saved>,
+        world: &mut world::Checkpointed,
         error: WorldError,
     ) -> Result<Observations, String> {
         let WorldError::Lost(why) = &error else { return Err(format!("the world failed: {error}")) };
-        let Some(saved) = saved else { return Err(format!("the world {error}, and nothing was saved")) };
+        let again = |e: WorldError| format!("the world failed again after a restart: {e}");
+        match world.restore_last() {
+            Ok(()) => {}
+            Err(world::Recovery::NothingSaved) => {
+                return Err(format!("the world {error}, and nothing was saved"));
+            }
+            Err(world::Recovery::Restore(e)) => {
+                return Err(format!("the world {error}, and restoring failed: {e}"));
+            }
+            Err(world::Recovery::Replay(e)) => return Err(again(e)),
+        }
         (self.journal)(&Entry::World {
             t: self.now,
             message: format!("the world lost its state ({why}); restarted from the last save"),
         });
-        world.restore(saved).map_err(|e| format!("the world {error}, and restoring failed: {e}"))?;
-        world.step(self.options.step).map_err(|e| format!("the world failed again after a restart: {e}"))
+        world.step(self.options.step).map_err(again)
     }
 
     // ------------------------------------------------------------ observing

@@ -102,4 +102,97 @@ pub trait World {
     fn maintain(&mut self) -> Vec<String> {
         Vec::new()
     }
+    /// A step taken again to catch up after a restore: what it observes was
+    /// seen before, so a world that records its steps leaves it out.
+    fn replay(&mut self, dt: f64) -> Result<(), WorldError> {
+        self.step(dt).map(|_| ())
+    }
+}
+
+/// A world with a way back: its last save, and the commands and steps since,
+/// so that a world that lost its state is restored and brought forward to
+/// where it was. Saving seldom is what that buys: a simulator's snapshot
+/// holds its whole scenario, and saving one every step took 45-77% of a long
+/// trial's wall time. The world must be deterministic (the same save,
+/// commands and steps give the same state), as the shipped simulator is.
+pub struct Checkpointed<'w> {
+    world: &'w mut dyn World,
+    saved: Option<Saved>,
+    since: Vec<Replay>,
+}
+
+enum Replay {
+    Apply(Vec<Command>),
+    Step(f64),
+}
+
+impl<'w> Checkpointed<'w> {
+    pub fn new(world: &'w mut dyn World) -> Checkpointed<'w> {
+        Checkpointed { world, saved: None, since: Vec::new() }
+    }
+
+    /// Saves the world as it is now; when it cannot, the last save and what
+    /// came after it still bring it back.
+    pub fn checkpoint(&mut self) {
+        if let Ok(saved) = self.world.save() {
+            self.saved = Some(saved);
+            self.since.clear();
+        }
+    }
+
+    /// Restores the last save and replays what came after it.
+    pub fn restore_last(&mut self) -> Result<(), Recovery> {
+        let Some(saved) = &self.saved else { return Err(Recovery::NothingSaved) };
+        self.world.restore(saved).map_err(Recovery::Restore)?;
+        for replay in &self.since {
+            match replay {
+                Replay::Apply(commands) => self.world.apply(commands).map_err(Recovery::Replay)?,
+                Replay::Step(dt) => self.world.replay(*dt).map_err(Recovery::Replay)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a lost world could not be brought back.
+#[derive(Debug)]
+pub enum Recovery {
+    NothingSaved,
+    Restore(WorldError),
+    Replay(WorldError),
+}
+
+impl World for Checkpointed<'_> {
+    fn apply(&mut self, commands: &[Command]) -> Result<(), WorldError> {
+        // Kept only once carried out: a refused batch left the world as it was.
+        self.world.apply(commands)?;
+        if self.saved.is_some() {
+            self.since.push(Replay::Apply(commands.to_vec()));
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, dt: f64) -> Result<Observations, WorldError> {
+        let observations = self.world.step(dt)?;
+        if self.saved.is_some() {
+            self.since.push(Replay::Step(dt));
+        }
+        Ok(observations)
+    }
+
+    fn save(&mut self) -> Result<Saved, WorldError> {
+        self.world.save()
+    }
+
+    fn restore(&mut self, saved: &Saved) -> Result<(), WorldError> {
+        self.world.restore(saved)
+    }
+
+    fn maintain(&mut self) -> Vec<String> {
+        self.world.maintain()
+    }
+
+    fn replay(&mut self, dt: f64) -> Result<(), WorldError> {
+        self.world.replay(dt)
+    }
 }
