@@ -112,7 +112,7 @@ pub trait World {
 /// A world with a way back: its last save, and the commands and steps since,
 /// so that a world that lost its state is restored and brought forward to
 /// where it was. Saving seldom is what that buys: a simulator's snapshot
-/// holds its whole scenario, and saving one every step took 45-77% of a long
+/// holds its whole scenario, and saving one every step took 43-77% of a long
 /// trial's wall time. The world must be deterministic (the same save,
 /// commands and steps give the same state), as the shipped simulator is.
 pub struct Checkpointed<'w> {
