@@ -322,12 +322,13 @@ impl<'a, 'h> Run<'a, 'h> {
                 };
             }
             let messages = world.maintain();
-            // Also after a hot swap, so that a restore goes to the new build.
-            let swapped = !messages.is_empty();
+            // Also after whatever `maintain` reports, a hot swap among them:
+            // a restore must go to the build that runs now.
+            let maintained = !messages.is_empty();
             for message in messages {
                 (self.journal)(&Entry::World { t: self.now, message });
             }
-            if self.options.save_every > 0 && (swapped || steps.is_multiple_of(self.options.save_every)) {
+            if self.options.save_every > 0 && (maintained || steps.is_multiple_of(self.options.save_every)) {
                 world.checkpoint();
             }
             let observations = match world.step(self.options.step) {

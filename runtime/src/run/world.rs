@@ -102,6 +102,7 @@ pub trait World {
     fn maintain(&mut self) -> Vec<String> {
         Vec::new()
     }
+
     /// A step taken again to catch up after a restore: what it observes was
     /// seen before, so a world that records its steps leaves it out.
     fn replay(&mut self, dt: f64) -> Result<(), WorldError> {
