@@ -366,16 +366,11 @@ impl<'a, 'h> Run<'a, 'h> {
     ) -> Result<Observations, String> {
         let WorldError::Lost(why) = &error else { return Err(format!("the world failed: {error}")) };
         let again = |e: WorldError| format!("the world failed again after a restart: {e}");
-        match world.restore_last() {
-            Ok(()) => {}
-            Err(world::Recovery::NothingSaved) => {
-                return Err(format!("the world {error}, and nothing was saved"));
-            }
-            Err(world::Recovery::Restore(e)) => {
-                return Err(format!("the world {error}, and restoring failed: {e}"));
-            }
-            Err(world::Recovery::Replay(e)) => return Err(again(e)),
-        }
+        world.restore_last().map_err(|failure| match failure {
+            world::Recovery::NothingSaved => format!("the world {error}, and nothing was saved"),
+            world::Recovery::Restore(e) => format!("the world {error}, and restoring failed: {e}"),
+            world::Recovery::Replay(e) => again(e),
+        })?;
         (self.journal)(&Entry::World {
             t: self.now,
             message: format!("the world lost its state ({why}); restarted from the last save"),

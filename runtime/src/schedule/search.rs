@@ -286,8 +286,9 @@ pub fn solve(
     let mut best_genome = Some(genome);
     // A warm start's second search starts from the best of its genomes
     // with the robots left to the decoder.
-    let mut unpinned: Option<(Partial, Genome)> = None;
+    let mut free_start: Option<Genome> = None;
     if let Some((previous, plan)) = &options.warm_start {
+        let mut unpinned: Option<(Partial, Genome)> = None;
         for genome in warm_genomes(problem, previous, plan) {
             let free = Genome { robot: vec![super::partial::NONE; genome.robot.len()], ..genome.clone() };
             let free_partial = decode(problem, &free);
@@ -300,10 +301,11 @@ pub fn solve(
                 best_genome = Some(genome);
             }
         }
-        if let Some((free_partial, _)) = &unpinned
-            && best.as_ref().is_some_and(|b| makespan(free_partial) < makespan(b) - EPS)
-        {
-            best = Some(free_partial.clone());
+        if let Some((free_partial, free)) = unpinned {
+            if best.as_ref().is_some_and(|b| makespan(&free_partial) < makespan(b) - EPS) {
+                best = Some(free_partial);
+            }
+            free_start = Some(free);
         }
     }
     let (Some(best), Some(best_genome)) = (best, best_genome) else {
@@ -339,8 +341,8 @@ pub fn solve(
     let population = if options.warm_start.is_some() { 2 } else { 4 };
     let mut improvers: Vec<Improver> = (0..population)
         .map(|k| {
-            let start = match (&unpinned, k) {
-                (Some((_, free)), 1) => free.clone(),
+            let start = match (&free_start, k) {
+                (Some(free), 1) => free.clone(),
                 _ => best_genome.clone(),
             };
             Improver::new(problem, start, options.seed.wrapping_mul(31).wrapping_add(k as u64))
