@@ -14,9 +14,10 @@ use dexter_runtime::schedule::greedy::{Decoder, Genome, Rng, TraceIndex, best_ru
 use dexter_runtime::schedule::problem::{
     Instance, InstanceError, PrecedenceKind, PrecedenceSpec, RobotSpec, StrategySpec, SubtaskSpec, TaskSpec,
 };
+use dexter_runtime::schedule::sequence::Sequences;
 use dexter_runtime::schedule::solution::RobotSchedule;
 use dexter_runtime::schedule::validate::{ViolationKind, validate};
-use dexter_runtime::schedule::{Fixed, Method, Options, Outcome, Problem, SolutionFile, Status, solve};
+use dexter_runtime::schedule::{Fixed, Method, Options, Outcome, Plan, Problem, SolutionFile, Status, solve};
 use proptest::prelude::*;
 
 fn bench_dir() -> PathBuf {
@@ -704,4 +705,52 @@ fn a_decode_from_the_shared_prefix_places_what_a_whole_decode_does() {
     }
     // The prefix is not trivially empty.
     assert!(shared_steps > 0);
+}
+
+#[test]
+fn robot_sequences_time_no_later_than_the_decoder_and_their_search_keeps_every_rule() {
+    let mut problems: Vec<Problem> =
+        ["small_03", "medium_01", "medium_02", "large_01", "arc_medium_T12", "ind_large_T30"]
+            .iter()
+            .map(|name| load(&bench_dir().join(format!("instances/{name}.json"))))
+            .collect();
+    // Re-planning: what had started by a third of the greedy makespan is fixed.
+    for base in [problems[0].clone(), problems[2].clone()] {
+        let (_, plan) = best_rule(&base);
+        let now = plan.makespan / 3.0;
+        let fixed = (0..base.subtasks.len())
+            .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
+            .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
+            .collect();
+        problems.push(base.with_fixed(fixed, now).unwrap());
+    }
+    let mut rng = Rng::new(11);
+    let mut improved = 0;
+    for problem in &problems {
+        let tail = tails(problem);
+        for _ in 0..4 {
+            let genome = random_genome(problem, &mut rng, &tail);
+            let mut decoder = Decoder::new(problem);
+            assert!(decoder.decode(problem, &genome, &[], |_| false));
+            let decoded = decoder.partial;
+            // The decoder's starts keep the orders it chose, so the orders'
+            // earliest timing ends no later.
+            let mut sequences = Sequences::of_partial(problem, &decoded).expect("a decode's orders time");
+            assert!(sequences.makespan <= decoded.makespan + 1e-9, "{}", problem.name);
+            let Some(better) = sequences.improve(20_000, 200, || false) else { continue };
+            improved += 1;
+            assert!(better.is_complete());
+            assert!(better.makespan < decoded.makespan);
+            let plan = Plan::from_partial(problem, &better);
+            let file = SolutionFile::new(problem, &plan, 0.0, Status::Feasible, 0.0);
+            assert_valid(problem, &file);
+            for f in &problem.fixed {
+                assert!(plan.robots[f.robot].iter().any(|&(j, s)| j == f.subtask && s == f.start));
+            }
+            let fixed = |j: usize| problem.fixed.iter().any(|f| f.subtask == j);
+            assert!(plan.robots.iter().flatten().all(|&(j, s)| fixed(j) || s >= problem.now - 1e-9));
+        }
+    }
+    // Random genomes' plans leave room: the search finds it.
+    assert!(improved >= problems.len(), "improved {improved} of {}", 4 * problems.len());
 }

@@ -12,6 +12,7 @@ pub mod milp;
 pub mod partial;
 pub mod problem;
 pub mod search;
+pub mod sequence;
 pub mod solution;
 pub mod timing;
 pub mod travel;

@@ -1,5 +1,7 @@
 //! The anytime solver. Priority rules and the previous plan (when re-planning)
-//! give the first incumbent; large-neighbourhood search improves it; a
+//! give the first incumbent; large-neighbourhood search over genomes
+//! improves it, and a tabu search over robot sequences (`sequence`) each of
+//! its searches' better plans; a
 //! best-first branch-and-bound then places subtasks in order of start time
 //! (strategy chosen with a task's first subtask, robot with each subtask),
 //! pruning with the bounds of `bound` and the LP bound of `lp`, which proves
@@ -17,6 +19,7 @@ use super::local::{Improver, genome_of_plan, makespan, warm_genomes};
 use super::lp;
 use super::partial::Partial;
 use super::problem::{InstanceError, Problem};
+use super::sequence::Sequences;
 use super::solution::{Plan, Status};
 
 /// How to solve.
@@ -109,6 +112,11 @@ impl Outcome {
 }
 
 const EPS: f64 = 1e-7;
+
+/// The tabu search's timings per round, as a share of the round's decodes
+/// (split among the searches), and the steps it may go without a better plan.
+const POLISH_SHARE: f64 = 0.5;
+const POLISH_PATIENCE: usize = 200;
 
 /// Memory the open list of branch-and-bound may take.
 const OPEN_LIST_BYTES: usize = 256 << 20;
@@ -362,6 +370,8 @@ pub fn solve(
     // tree starts with a small share (which still proves small instances).
     let mut tree_share = if options.warm_start.is_some() { 1.0 / 16.0 } else { 1.0 };
     let mut flat_slices = 0;
+    // Each search's best makespan when the tabu search last had it.
+    let mut polished = vec![f64::INFINITY; population];
     while !solver.done() && !solver.out_of_time() {
         round += 1;
         let moves = 4000 * round.min(16);
@@ -391,6 +401,23 @@ pub fn solve(
         }
         if solver.done() || solver.out_of_time() {
             break;
+        }
+        // Each search whose best improved this round hands it to the tabu
+        // search over robot sequences, which finds what the genomes' moves
+        // step over (seeds 0-3 on the benchmark: about 1.2% shorter
+        // makespans than the genome searches alone, README "Scheduling").
+        for (improver, polished) in improvers.iter_mut().zip(&mut polished) {
+            if improver.best_makespan() >= *polished - EPS {
+                continue;
+            }
+            let budget = (moves as f64 * POLISH_SHARE) as usize / population;
+            if let Some(better) = Sequences::of_partial(problem, &improver.best_partial)
+                .and_then(|mut sequences| sequences.improve(budget, POLISH_PATIENCE, || solver.out_of_time()))
+            {
+                solver.offer(&better, "tabu search");
+                improver.offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &better)));
+            }
+            *polished = improver.best_makespan();
         }
         let Some(heap) = open.take() else { continue };
         let (bound, incumbent) = (solver.bound, solver.best_makespan());

@@ -1,0 +1,441 @@
+//! Plans as what a robot does in which order: each robot's sequence of
+//! subtasks, each task's strategy and which of two excluded tasks goes
+//! first, timed as early as those orders allow (longest paths through them).
+//! A tabu search moves what lies on the longest path: swaps two subtasks
+//! next to each other on a robot, moves a subtask (with its same-robot
+//! group) to another robot, or turns an exclusion round. Unlike the list
+//! scheduler, whose decode re-decides every later subtask after a change,
+//! such a move changes only the orders it names, so the search can walk a
+//! plateau of plans the priority genomes jump across.
+
+use super::partial::{NONE, Partial};
+use super::problem::{PrecedenceKind, Problem};
+
+/// Why a subtask (or a task's end) starts when it does.
+const RELEASED: usize = usize::MAX;
+
+/// One change of orders; applying it twice (or `undo`) restores them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Move {
+    /// Swap the subtasks at `at - 1` and `at` of robot `robot`'s sequence.
+    Swap { robot: usize, at: usize },
+    /// Move subtask `subtask`'s group to robot `to`, each member where its
+    /// start falls in that robot's sequence, shifted by `shift` places.
+    Reassign { subtask: usize, to: usize, shift: isize },
+    /// Turn exclusion `pair` round.
+    Flip { pair: usize },
+}
+
+impl Move {
+    /// Whether `self`, a move's reverse, forbids `other` (a group goes
+    /// back to its robot at any place).
+    fn undoes(&self, other: &Move) -> bool {
+        match (self, other) {
+            (Move::Reassign { subtask: a, to: x, .. }, Move::Reassign { subtask: b, to: y, .. }) => {
+                a == b && x == y
+            }
+            _ => self == other,
+        }
+    }
+}
+
+/// Robot sequences with their timing, and the tabu search over them.
+pub struct Sequences<'a> {
+    problem: &'a Problem,
+    /// Global strategy of each task.
+    choice: Vec<usize>,
+    sequences: Vec<Vec<usize>>,
+    /// Fixed subtasks lead their robot's sequence: so many on each.
+    fixed_len: Vec<usize>,
+    fixed_start: Vec<f64>,
+    /// Per exclusion of the problem: true when its first task goes first.
+    first_goes_first: Vec<bool>,
+    /// Per start-start precedence: the subtask of the earlier task that the
+    /// later one's subtasks wait for (its first to start).
+    leader: Vec<usize>,
+    /// The timing: start of each subtask (`n + t`: task `t`'s end), what
+    /// set it, the makespan and the search's score.
+    start: Vec<f64>,
+    cause: Vec<usize>,
+    pub makespan: f64,
+    score: f64,
+    // Buffers for the timing: out-edges in compressed rows, in-degrees, queue.
+    edges: Vec<(usize, usize, f64)>,
+    row: Vec<usize>,
+    targets: Vec<(usize, f64)>,
+    indegree: Vec<usize>,
+    queue: Vec<usize>,
+}
+
+impl<'a> Sequences<'a> {
+    /// The orders of a complete schedule, timed; `None` if they do not time
+    /// (they always do for a schedule the decoder made).
+    pub fn of_partial(problem: &'a Problem, partial: &Partial) -> Option<Sequences<'a>> {
+        let n = problem.subtasks.len();
+        let choice = (0..problem.tasks.len())
+            .map(|t| partial.strategy[t].unwrap_or(problem.tasks[t].strategies.start))
+            .collect();
+        let mut fixed_len = vec![0; problem.robots.len()];
+        let mut fixed_start = vec![f64::NAN; n];
+        for fixed in &problem.fixed {
+            fixed_len[fixed.robot] += 1;
+            fixed_start[fixed.subtask] = fixed.start;
+        }
+        let first_goes_first =
+            problem.exclusions.iter().map(|&(a, b)| partial.task_start[a] <= partial.task_start[b]).collect();
+        let mut sequences = Sequences {
+            problem,
+            choice,
+            sequences: partial.robot_plan.clone(),
+            fixed_len,
+            fixed_start,
+            first_goes_first,
+            leader: vec![NONE; problem.precedences.len()],
+            start: vec![0.0; n + problem.tasks.len()],
+            cause: vec![RELEASED; n + problem.tasks.len()],
+            makespan: f64::INFINITY,
+            score: f64::INFINITY,
+            edges: Vec::new(),
+            row: Vec::new(),
+            targets: Vec::new(),
+            indegree: Vec::new(),
+            queue: Vec::new(),
+        };
+        sequences.start[..n].copy_from_slice(&partial.start);
+        sequences.choose_leaders();
+        sequences.time()?;
+        Some(sequences)
+    }
+
+    /// The schedule these orders time to.
+    pub fn partial(&self) -> Partial {
+        let problem = self.problem;
+        let mut partial = Partial::new(problem);
+        let mut order: Vec<(f64, usize, usize, usize)> = Vec::new();
+        for (r, sequence) in self.sequences.iter().enumerate() {
+            for (at, &j) in sequence.iter().enumerate().skip(self.fixed_len[r]) {
+                order.push((self.start[j], r, at, j));
+            }
+        }
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        for (start, r, _, j) in order {
+            partial.place(problem, j, r, start);
+        }
+        partial
+    }
+
+    /// Each start-start precedence waits for the earlier task's subtask
+    /// that starts first now (so the later task starts after the earlier
+    /// one has, whatever else the move changes).
+    fn choose_leaders(&mut self) {
+        let problem = self.problem;
+        for (p, &(before, _, kind)) in problem.precedences.iter().enumerate() {
+            if kind == PrecedenceKind::StartStart {
+                let roots = &problem.strategies[self.choice[before]].roots;
+                self.leader[p] = roots
+                    .iter()
+                    .copied()
+                    .min_by(|&a, &b| self.start[a].total_cmp(&self.start[b]))
+                    .unwrap_or(NONE);
+            }
+        }
+    }
+
+    /// Times the orders: every subtask as early as its robot's sequence, its
+    /// `after` subtasks, its task's precedences and the exclusions' orders
+    /// allow. Returns the makespan, or `None` when the orders form a cycle.
+    fn time(&mut self) -> Option<f64> {
+        let problem = self.problem;
+        let n = problem.subtasks.len();
+        let nodes = n + problem.tasks.len();
+        let duration = |j: usize| problem.subtasks[j].duration;
+        self.edges.clear();
+        for (r, sequence) in self.sequences.iter().enumerate() {
+            for pair in sequence.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                self.edges.push((a, b, duration(a) + problem.travel_time(r, Some(a), b)));
+            }
+        }
+        for t in 0..problem.tasks.len() {
+            for j in problem.strategies[self.choice[t]].subtasks.clone() {
+                for &a in &problem.subtasks[j].after {
+                    self.edges.push((a, j, duration(a)));
+                }
+                self.edges.push((j, n + t, duration(j)));
+            }
+        }
+        for (p, &(before, after, kind)) in problem.precedences.iter().enumerate() {
+            let from = match kind {
+                PrecedenceKind::StartStart => self.leader[p],
+                PrecedenceKind::EndStart => n + before,
+            };
+            for &j in &problem.strategies[self.choice[after]].roots {
+                self.edges.push((from, j, 0.0));
+            }
+        }
+        for (x, &(a, b)) in problem.exclusions.iter().enumerate() {
+            let (first, second) = if self.first_goes_first[x] { (a, b) } else { (b, a) };
+            for &j in &problem.strategies[self.choice[second]].roots {
+                self.edges.push((n + first, j, 0.0));
+            }
+        }
+        // Compressed rows of out-edges, and each node's earliest start
+        // before anything it waits for.
+        self.row.clear();
+        self.row.resize(nodes + 1, 0);
+        self.indegree.clear();
+        self.indegree.resize(nodes, 0);
+        for &(a, b, _) in &self.edges {
+            self.row[a + 1] += 1;
+            self.indegree[b] += 1;
+        }
+        for v in 0..nodes {
+            self.row[v + 1] += self.row[v];
+        }
+        self.targets.clear();
+        self.targets.resize(self.edges.len(), (0, 0.0));
+        let mut fill = self.row.clone();
+        for &(a, b, lag) in &self.edges {
+            self.targets[fill[a]] = (b, lag);
+            fill[a] += 1;
+        }
+        self.start[n..].fill(f64::NEG_INFINITY);
+        self.cause.fill(RELEASED);
+        for t in 0..problem.tasks.len() {
+            for j in problem.strategies[self.choice[t]].subtasks.clone() {
+                self.start[j] = problem.now;
+            }
+        }
+        for (r, sequence) in self.sequences.iter().enumerate() {
+            let fixed = self.fixed_len[r];
+            if let Some(&first) = sequence.get(fixed) {
+                let last_fixed = fixed.checked_sub(1).map(|at| sequence[at]);
+                self.start[first] = problem.now + problem.travel_time(r, last_fixed, first);
+            }
+            for &j in &sequence[..fixed] {
+                self.start[j] = self.fixed_start[j];
+            }
+        }
+        self.queue.clear();
+        for t in 0..problem.tasks.len() {
+            for j in problem.strategies[self.choice[t]].subtasks.clone() {
+                if self.indegree[j] == 0 {
+                    self.queue.push(j);
+                }
+            }
+        }
+        let is_fixed = |v: usize| v < n && !self.fixed_start[v].is_nan();
+        let mut head = 0;
+        let mut breaks_fixed = false;
+        while head < self.queue.len() {
+            let v = self.queue[head];
+            head += 1;
+            for e in self.row[v]..self.row[v + 1] {
+                let (w, lag) = self.targets[e];
+                let at = self.start[v] + lag;
+                if !is_fixed(w) {
+                    if at > self.start[w] {
+                        self.start[w] = at;
+                        self.cause[w] = v;
+                    }
+                } else if !is_fixed(v) && at > self.start[w] + 1e-9 {
+                    // Fixed subtasks keep their start (they are under way or
+                    // done): orders that need new work before them cannot hold.
+                    breaks_fixed = true;
+                }
+                self.indegree[w] -= 1;
+                if self.indegree[w] == 0 {
+                    self.queue.push(w);
+                }
+            }
+        }
+        let active =
+            (0..problem.tasks.len()).map(|t| problem.strategies[self.choice[t]].subtasks.len() + 1).sum();
+        if head < active || breaks_fixed {
+            return None;
+        }
+        let makespan = (n..nodes).map(|v| self.start[v]).fold(0.0, f64::max);
+        let robot_ends: f64 = self
+            .sequences
+            .iter()
+            .map(|sequence| {
+                sequence.last().map_or(problem.now, |&j| self.start[j] + duration(j)).max(problem.now)
+            })
+            .sum();
+        self.makespan = makespan;
+        self.score = makespan + SECONDARY * robot_ends / problem.robots.len().max(1) as f64;
+        Some(makespan)
+    }
+
+    /// The subtasks on a longest path, latest first.
+    fn critical_path(&self) -> Vec<usize> {
+        let problem = self.problem;
+        let n = problem.subtasks.len();
+        let Some(mut v) =
+            (n..n + problem.tasks.len()).max_by(|&a, &b| self.start[a].total_cmp(&self.start[b]))
+        else {
+            return Vec::new();
+        };
+        let mut path = Vec::new();
+        while v != RELEASED && path.len() <= n + problem.tasks.len() {
+            if v < n {
+                path.push(v);
+            }
+            v = self.cause[v];
+        }
+        path
+    }
+
+    /// The moves worth trying from the current orders: those of the
+    /// subtasks on a longest path.
+    fn moves(&self, out: &mut Vec<Move>) {
+        let problem = self.problem;
+        let n = problem.subtasks.len();
+        out.clear();
+        let position = |r: usize, j: usize| self.sequences[r].iter().position(|&k| k == j);
+        let robot_of = |j: usize| (0..self.sequences.len()).find(|&r| self.sequences[r].contains(&j));
+        for j in self.critical_path() {
+            if !self.fixed_start[j].is_nan() {
+                continue;
+            }
+            let Some(r) = robot_of(j) else { continue };
+            let Some(at) = position(r, j) else { continue };
+            if at > self.fixed_len[r] && self.cause[j] == self.sequences[r][at - 1] {
+                out.push(Move::Swap { robot: r, at });
+            }
+            if at + 1 < self.sequences[r].len() {
+                out.push(Move::Swap { robot: r, at: at + 1 });
+            }
+            let group = &problem.groups[problem.subtasks[j].group];
+            let movable = group.iter().all(|&k| self.fixed_start[k].is_nan());
+            for &to in &problem.subtasks[j].capable {
+                if to != r && movable {
+                    for shift in -1..=1 {
+                        out.push(Move::Reassign { subtask: j, to, shift });
+                    }
+                }
+            }
+            let cause = self.cause[j];
+            if cause != RELEASED && cause >= n {
+                let t = problem.subtasks[j].task;
+                let ended = cause - n;
+                for (pair, &(a, b)) in problem.exclusions.iter().enumerate() {
+                    if (a, b) == (t, ended) || (b, a) == (t, ended) {
+                        out.push(Move::Flip { pair });
+                    }
+                }
+            }
+        }
+        out.dedup();
+    }
+
+    /// Applies `change`, returning what restores the orders before it.
+    fn apply(&mut self, change: &Move, saved: &mut Vec<(usize, Vec<usize>)>) {
+        saved.clear();
+        match *change {
+            Move::Swap { robot, at } => self.sequences[robot].swap(at - 1, at),
+            Move::Flip { pair } => self.first_goes_first[pair] = !self.first_goes_first[pair],
+            Move::Reassign { subtask, to, shift } => {
+                let problem = self.problem;
+                let group = &problem.groups[problem.subtasks[subtask].group];
+                for r in 0..self.sequences.len() {
+                    if r == to || group.iter().any(|k| self.sequences[r].contains(k)) {
+                        saved.push((r, self.sequences[r].clone()));
+                    }
+                }
+                for &k in group {
+                    for sequence in &mut self.sequences {
+                        sequence.retain(|&x| x != k);
+                    }
+                }
+                for &k in group {
+                    let sequence = &self.sequences[to];
+                    let by_start = sequence.partition_point(|&x| self.start[x] <= self.start[k]);
+                    let at = by_start.saturating_add_signed(shift).clamp(self.fixed_len[to], sequence.len());
+                    self.sequences[to].insert(at, k);
+                }
+            }
+        }
+    }
+
+    fn undo(&mut self, change: &Move, saved: &mut Vec<(usize, Vec<usize>)>) {
+        match *change {
+            Move::Swap { .. } | Move::Flip { .. } => {
+                let mut none = Vec::new();
+                self.apply(change, &mut none);
+            }
+
+            Move::Reassign { .. } => {
+                for (r, sequence) in saved.drain(..) {
+                    self.sequences[r] = sequence;
+                }
+            }
+        }
+    }
+
+    /// Tabu search for about `evaluations` timings, stopping after
+    /// `patience` steps without a better score or once `out_of_time`;
+    /// returns the best schedule found when it beats the starting one.
+    pub fn improve(
+        &mut self,
+        evaluations: usize,
+        patience: usize,
+        out_of_time: impl Fn() -> bool,
+    ) -> Option<Partial> {
+        let start_makespan = self.makespan;
+        let mut best: Option<(f64, Partial)> = None;
+        let mut best_score = self.score;
+        let mut tabu: Vec<(Move, usize)> = Vec::new();
+        let mut moves = Vec::new();
+        let mut saved = Vec::new();
+        let mut spent = 0;
+        let mut step = 0;
+        let mut since_better = 0;
+        while spent < evaluations && since_better < patience && !out_of_time() {
+            step += 1;
+            self.moves(&mut moves);
+            let mut chosen: Option<(f64, usize)> = None;
+            for (i, change) in moves.iter().enumerate() {
+                self.apply(change, &mut saved);
+                spent += 1;
+                let timed = self.time().map(|_| self.score);
+                self.undo(change, &mut saved);
+                let Some(score) = timed else { continue };
+                let is_tabu = tabu.iter().any(|(m, until)| *until >= step && m.undoes(change));
+                if (!is_tabu || score < best_score - 1e-9) && chosen.is_none_or(|(s, _)| score < s) {
+                    chosen = Some((score, i));
+                }
+            }
+            let Some((_, i)) = chosen else { break };
+            let change = moves[i];
+            // Undoing it at once is what the tabu list forbids.
+            let reverse = match change {
+                Move::Reassign { subtask, .. } => {
+                    let from = self.sequences.iter().position(|s| s.contains(&subtask)).unwrap_or(NONE);
+                    Move::Reassign { subtask, to: from, shift: 0 }
+                }
+                other => other,
+            };
+            self.apply(&change, &mut saved);
+            self.time();
+            self.choose_leaders();
+            tabu.retain(|(_, until)| *until >= step);
+            tabu.push((reverse, step + 7 + step % 5));
+            since_better += 1;
+            if self.score < best_score - 1e-9 {
+                best_score = self.score;
+                since_better = 0;
+                if self.makespan < start_makespan - 1e-9
+                    && best.as_ref().is_none_or(|(m, _)| self.makespan < *m - 1e-9)
+                {
+                    best = Some((self.makespan, self.partial()));
+                }
+            }
+        }
+        best.map(|(_, partial)| partial)
+    }
+}
+
+/// Weight of the robots' mean finishing time in the score (as the local
+/// search's).
+const SECONDARY: f64 = 0.02;
