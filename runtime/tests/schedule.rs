@@ -665,6 +665,18 @@ fn mutated(problem: &Problem, genome: &Genome, rng: &mut Rng) -> Genome {
     genome
 }
 
+/// Re-planning `problem` at `fraction` of its greedy makespan: what had
+/// started by then is fixed.
+fn replanned_at(problem: &Problem, fraction: f64) -> Problem {
+    let (_, plan) = best_rule(problem);
+    let now = plan.makespan * fraction;
+    let fixed = (0..problem.subtasks.len())
+        .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
+        .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
+        .collect();
+    problem.clone().with_fixed(fixed, now).unwrap()
+}
+
 #[test]
 fn a_decode_from_the_shared_prefix_places_what_a_whole_decode_does() {
     let mut problems: Vec<Problem> =
@@ -672,15 +684,7 @@ fn a_decode_from_the_shared_prefix_places_what_a_whole_decode_does() {
             .iter()
             .map(|name| load(&bench_dir().join(format!("instances/{name}.json"))))
             .collect();
-    // Re-planning: what had started by half the greedy makespan is fixed.
-    let base = problems[0].clone();
-    let (_, plan) = best_rule(&base);
-    let now = plan.makespan / 2.0;
-    let fixed = (0..base.subtasks.len())
-        .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
-        .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
-        .collect();
-    problems.push(base.with_fixed(fixed, now).unwrap());
+    problems.push(replanned_at(&problems[0], 0.5));
     let mut rng = Rng::new(7);
     let mut shared_steps = 0;
     for problem in &problems {
@@ -714,16 +718,8 @@ fn robot_sequences_time_no_later_than_the_decoder_and_their_search_keeps_every_r
             .iter()
             .map(|name| load(&bench_dir().join(format!("instances/{name}.json"))))
             .collect();
-    // Re-planning: what had started by a third of the greedy makespan is fixed.
-    for base in [problems[0].clone(), problems[2].clone()] {
-        let (_, plan) = best_rule(&base);
-        let now = plan.makespan / 3.0;
-        let fixed = (0..base.subtasks.len())
-            .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
-            .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
-            .collect();
-        problems.push(base.with_fixed(fixed, now).unwrap());
-    }
+    problems.push(replanned_at(&problems[0], 1.0 / 3.0));
+    problems.push(replanned_at(&problems[2], 1.0 / 3.0));
     let mut rng = Rng::new(11);
     let mut improved = 0;
     for problem in &problems {
