@@ -115,8 +115,8 @@ const EPS: f64 = 1e-7;
 
 /// The tabu search's timings per round, as a share of the round's decodes
 /// (split among the searches), and the steps it may go without a better plan.
-const POLISH_SHARE: f64 = 0.5;
-const POLISH_PATIENCE: usize = 200;
+const TABU_SHARE: f64 = 0.5;
+const TABU_PATIENCE: usize = 200;
 
 /// Memory the open list of branch-and-bound may take.
 const OPEN_LIST_BYTES: usize = 256 << 20;
@@ -371,7 +371,7 @@ pub fn solve(
     let mut tree_share = if options.warm_start.is_some() { 1.0 / 16.0 } else { 1.0 };
     let mut flat_slices = 0;
     // Each search's best makespan when the tabu search last had it.
-    let mut polished = vec![f64::INFINITY; population];
+    let mut tabu_had = vec![f64::INFINITY; population];
     while !solver.done() && !solver.out_of_time() {
         round += 1;
         let moves = 4000 * round.min(16);
@@ -404,20 +404,20 @@ pub fn solve(
         }
         // Each search whose best improved this round hands it to the tabu
         // search over robot sequences, which finds what the genomes' moves
-        // step over (seeds 0-3 on the benchmark: about 1.2% shorter
+        // step over (seeds 0-3 on the benchmark: about 0.7% shorter
         // makespans than the genome searches alone, README "Scheduling").
-        for (improver, polished) in improvers.iter_mut().zip(&mut polished) {
-            if improver.best_makespan() >= *polished - EPS {
+        for (improver, had) in improvers.iter_mut().zip(&mut tabu_had) {
+            if improver.best_makespan() >= *had - EPS {
                 continue;
             }
-            let budget = (moves as f64 * POLISH_SHARE) as usize / population;
+            let budget = (moves as f64 * TABU_SHARE) as usize / population;
             if let Some(better) = Sequences::of_partial(problem, &improver.best_partial)
-                .and_then(|mut sequences| sequences.improve(budget, POLISH_PATIENCE, || solver.out_of_time()))
+                .and_then(|mut sequences| sequences.improve(budget, TABU_PATIENCE, || solver.out_of_time()))
             {
                 solver.offer(&better, "tabu search");
                 improver.offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &better)));
             }
-            *polished = improver.best_makespan();
+            *had = improver.best_makespan();
         }
         let Some(heap) = open.take() else { continue };
         let (bound, incumbent) = (solver.bound, solver.best_makespan());

@@ -57,6 +57,9 @@ pub struct Sequences<'a> {
     /// set it, the makespan and the search's score.
     start: Vec<f64>,
     cause: Vec<usize>,
+    /// The starts of the orders as they are, between moves (trying a move
+    /// times over `start`): where a moved subtask falls on another robot.
+    anchor: Vec<f64>,
     pub makespan: f64,
     score: f64,
     // Buffers for the timing: out-edges in compressed rows, in-degrees, queue.
@@ -93,6 +96,7 @@ impl<'a> Sequences<'a> {
             leader: vec![NONE; problem.precedences.len()],
             start: vec![0.0; n + problem.tasks.len()],
             cause: vec![RELEASED; n + problem.tasks.len()],
+            anchor: Vec::new(),
             makespan: f64::INFINITY,
             score: f64::INFINITY,
             edges: Vec::new(),
@@ -104,6 +108,7 @@ impl<'a> Sequences<'a> {
         sequences.start[..n].copy_from_slice(&partial.start);
         sequences.choose_leaders();
         sequences.time()?;
+        sequences.anchor.clone_from(&sequences.start);
         Some(sequences)
     }
 
@@ -350,7 +355,7 @@ impl<'a> Sequences<'a> {
                 }
                 for &k in group {
                     let sequence = &self.sequences[to];
-                    let by_start = sequence.partition_point(|&x| self.start[x] <= self.start[k]);
+                    let by_start = sequence.partition_point(|&x| self.anchor[x] <= self.anchor[k]);
                     let at = by_start.saturating_add_signed(shift).clamp(self.fixed_len[to], sequence.len());
                     self.sequences[to].insert(at, k);
                 }
@@ -364,7 +369,6 @@ impl<'a> Sequences<'a> {
                 let mut none = Vec::new();
                 self.apply(change, &mut none);
             }
-
             Move::Reassign { .. } => {
                 for (r, sequence) in saved.drain(..) {
                     self.sequences[r] = sequence;
@@ -418,6 +422,7 @@ impl<'a> Sequences<'a> {
             };
             self.apply(&change, &mut saved);
             self.time();
+            self.anchor.clone_from(&self.start);
             self.choose_leaders();
             tabu.retain(|(_, until)| *until >= step);
             tabu.push((reverse, step + 7 + step % 5));
