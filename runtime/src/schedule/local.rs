@@ -325,7 +325,9 @@ fn partial_score(partial: &Partial) -> f64 {
     partial.makespan + SECONDARY * partial.free_total / robots
 }
 
-const SECONDARY: f64 = 0.02;
+/// Weight of the robots' mean free time in the score (also the tabu
+/// search's over robot sequences).
+pub(super) const SECONDARY: f64 = 0.02;
 
 /// The makespan of a decoded genome, infinite if it did not complete.
 pub fn makespan(partial: &Partial) -> f64 {

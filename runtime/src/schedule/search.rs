@@ -1,8 +1,8 @@
 //! The anytime solver. Priority rules and the previous plan (when re-planning)
 //! give the first incumbent; large-neighbourhood search over genomes
-//! improves it, and a tabu search over robot sequences (`sequence`) each of
-//! its searches' better plans; a
-//! best-first branch-and-bound then places subtasks in order of start time
+//! improves it, and a tabu search over robot sequences (`sequence`) takes
+//! each of those searches' better plans further; a best-first
+//! branch-and-bound then places subtasks in order of start time
 //! (strategy chosen with a task's first subtask, robot with each subtask),
 //! pruning with the bounds of `bound` and the LP bound of `lp`, which proves
 //! optimality when its open list runs dry. The two phases alternate until

@@ -8,13 +8,15 @@
 //! such a move changes only the orders it names, so the search can walk a
 //! plateau of plans the priority genomes jump across.
 
+use super::local::SECONDARY;
 use super::partial::{NONE, Partial};
 use super::problem::{PrecedenceKind, Problem};
 
 /// Why a subtask (or a task's end) starts when it does.
 const RELEASED: usize = usize::MAX;
 
-/// One change of orders; applying it twice (or `undo`) restores them.
+/// One change of orders; `undo` restores them (a swap or a flip is its own
+/// undo).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Move {
     /// Swap the subtasks at `at - 1` and `at` of robot `robot`'s sequence.
@@ -53,12 +55,14 @@ pub struct Sequences<'a> {
     /// Per start-start precedence: the subtask of the earlier task that the
     /// later one's subtasks wait for (its first to start).
     leader: Vec<usize>,
-    /// The timing: start of each subtask (`n + t`: task `t`'s end), what
-    /// set it, the makespan and the search's score.
+    /// The last timing: start of each subtask (`n + t`: task `t`'s end),
+    /// what set it, the makespan and the search's score. Trying a move
+    /// times over it.
     start: Vec<f64>,
     cause: Vec<usize>,
-    /// The starts of the orders as they are, between moves (trying a move
-    /// times over `start`): where a moved subtask falls on another robot.
+    /// The starts of the orders as they are (the last timing kept): where a
+    /// moved subtask falls on another robot, which subtask a start-start
+    /// successor waits for, the schedule handed out.
     anchor: Vec<f64>,
     pub makespan: f64,
     score: f64,
@@ -96,7 +100,7 @@ impl<'a> Sequences<'a> {
             leader: vec![NONE; problem.precedences.len()],
             start: vec![0.0; n + problem.tasks.len()],
             cause: vec![RELEASED; n + problem.tasks.len()],
-            anchor: Vec::new(),
+            anchor: partial.start.clone(),
             makespan: f64::INFINITY,
             score: f64::INFINITY,
             edges: Vec::new(),
@@ -105,7 +109,6 @@ impl<'a> Sequences<'a> {
             indegree: Vec::new(),
             queue: Vec::new(),
         };
-        sequences.start[..n].copy_from_slice(&partial.start);
         sequences.choose_leaders();
         sequences.time()?;
         sequences.anchor.clone_from(&sequences.start);
@@ -119,7 +122,7 @@ impl<'a> Sequences<'a> {
         let mut order: Vec<(f64, usize, usize, usize)> = Vec::new();
         for (r, sequence) in self.sequences.iter().enumerate() {
             for (at, &j) in sequence.iter().enumerate().skip(self.fixed_len[r]) {
-                order.push((self.start[j], r, at, j));
+                order.push((self.anchor[j], r, at, j));
             }
         }
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
@@ -140,7 +143,7 @@ impl<'a> Sequences<'a> {
                 self.leader[p] = roots
                     .iter()
                     .copied()
-                    .min_by(|&a, &b| self.start[a].total_cmp(&self.start[b]))
+                    .min_by(|&a, &b| self.anchor[a].total_cmp(&self.anchor[b]))
                     .unwrap_or(NONE);
             }
         }
@@ -199,16 +202,23 @@ impl<'a> Sequences<'a> {
         }
         self.targets.clear();
         self.targets.resize(self.edges.len(), (0, 0.0));
-        let mut fill = self.row.clone();
+        // Fill each row from its start, which moves `row[a]` to where row
+        // `a + 1` starts; shifting the starts up one restores them.
         for &(a, b, lag) in &self.edges {
-            self.targets[fill[a]] = (b, lag);
-            fill[a] += 1;
+            self.targets[self.row[a]] = (b, lag);
+            self.row[a] += 1;
         }
+        self.row.copy_within(0..nodes, 1);
+        self.row[0] = 0;
         self.start[n..].fill(f64::NEG_INFINITY);
         self.cause.fill(RELEASED);
+        self.queue.clear();
         for t in 0..problem.tasks.len() {
             for j in problem.strategies[self.choice[t]].subtasks.clone() {
                 self.start[j] = problem.now;
+                if self.indegree[j] == 0 {
+                    self.queue.push(j);
+                }
             }
         }
         for (r, sequence) in self.sequences.iter().enumerate() {
@@ -219,14 +229,6 @@ impl<'a> Sequences<'a> {
             }
             for &j in &sequence[..fixed] {
                 self.start[j] = self.fixed_start[j];
-            }
-        }
-        self.queue.clear();
-        for t in 0..problem.tasks.len() {
-            for j in problem.strategies[self.choice[t]].subtasks.clone() {
-                if self.indegree[j] == 0 {
-                    self.queue.push(j);
-                }
             }
         }
         let is_fixed = |v: usize| v < n && !self.fixed_start[v].is_nan();
@@ -365,10 +367,7 @@ impl<'a> Sequences<'a> {
 
     fn undo(&mut self, change: &Move, saved: &mut Vec<(usize, Vec<usize>)>) {
         match *change {
-            Move::Swap { .. } | Move::Flip { .. } => {
-                let mut none = Vec::new();
-                self.apply(change, &mut none);
-            }
+            Move::Swap { .. } | Move::Flip { .. } => self.apply(change, saved),
             Move::Reassign { .. } => {
                 for (r, sequence) in saved.drain(..) {
                     self.sequences[r] = sequence;
@@ -440,7 +439,3 @@ impl<'a> Sequences<'a> {
         best.map(|(_, partial)| partial)
     }
 }
-
-/// Weight of the robots' mean finishing time in the score (as the local
-/// search's).
-const SECONDARY: f64 = 0.02;
