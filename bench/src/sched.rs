@@ -9,11 +9,15 @@
 //! instead (cold solves only); `--tiny` takes the instances of `tiny/`.
 //! `--moves N` measures the local search alone: N moves from the priority
 //! rules' plan per instance, the same moves whatever the machine, timed.
+//! `--replans DIR` saves each instance's two cold solves in DIR (as
+//! `mrta-sched-solution/1`, `NAME.sSEED.json` and `NAME.sSEED.changed.json`)
+//! and, when they are there, reads them instead of solving again: two builds'
+//! warm re-plans then start from the same plan and aim at the same makespan.
 //! With `BENCH_VERBOSE` set, each improvement of the cold solve goes to
 //! stderr, and so does when the changed instance's cold and warm solves
 //! found their plans.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [FILTER]`
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [--replans DIR] [FILTER]`
 
 mod files;
 
@@ -24,7 +28,7 @@ use std::time::Duration;
 use dexter_runtime::schedule::greedy::best_rule;
 use dexter_runtime::schedule::local::Improver;
 use dexter_runtime::schedule::problem::{Instance, Problem};
-use dexter_runtime::schedule::{Method, Options, solve};
+use dexter_runtime::schedule::{Method, Options, Plan, Progress, SolutionFile, solve};
 
 fn best_known(dir: &Path) -> BTreeMap<String, (f64, f64, String)> {
     let mut out = BTreeMap::new();
@@ -64,6 +68,7 @@ fn main() {
     let mut method = Method::Hybrid;
     let mut set = "instances";
     let mut moves: Option<u64> = None;
+    let mut replans: Option<PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -83,6 +88,7 @@ fn main() {
             },
             "--tiny" => set = "tiny",
             "--moves" => moves = args.next().and_then(|s| s.parse().ok()),
+            "--replans" => replans = args.next().map(PathBuf::from),
             _ => filter = arg,
         }
     }
@@ -127,7 +133,7 @@ fn main() {
             }
         };
         let verbose = std::env::var_os("BENCH_VERBOSE").is_some();
-        let cold = solve(&problem, &options, |p| {
+        let show = |p: &Progress| {
             if verbose {
                 eprintln!(
                     "  {:>8.3}s {:<16} {:>10.3} {:>10.3} {:>9}",
@@ -138,11 +144,49 @@ fn main() {
                     p.nodes
                 )
             }
-        })
-        .expect("solvable");
-        if verbose {
-            eprintln!("  {} nodes, {} moves in {:.3} s", cold.nodes, cold.moves, cold.elapsed.as_secs_f64());
-        }
+        };
+        let changed = Problem::new(with_new_task(&problem.instance)).expect("still valid");
+        let saved = replans.as_ref().map(|dir| {
+            (dir.join(format!("{name}.s{seed}.json")), dir.join(format!("{name}.s{seed}.changed.json")))
+        });
+        let loaded = saved.as_ref().filter(|_| !cold_only).and_then(|(first, second)| {
+            let (first, second) = (read_solution(first)?, read_solution(second)?);
+            let plan = Plan::from_solution_file(&problem, &first).unwrap_or_else(|e| panic!("{name}: {e}"));
+            Some(((plan, first), Some(second)))
+        });
+        let (cold, changed_cold) = match loaded {
+            Some(both) => both,
+            None => {
+                let cold = solve(&problem, &options, show).expect("solvable");
+                if verbose {
+                    eprintln!(
+                        "  {} nodes, {} moves in {:.3} s",
+                        cold.nodes,
+                        cold.moves,
+                        cold.elapsed.as_secs_f64()
+                    );
+                }
+                let cold = (cold.plan.clone(), cold.solution_file(&problem));
+                if cold_only {
+                    (cold, None)
+                } else {
+                    let changed_cold = solve(&changed, &options, |_| {}).expect("solvable");
+                    if verbose {
+                        eprintln!(
+                            "  +1 cold found its plan after {:.3} s",
+                            changed_cold.found_after.as_secs_f64()
+                        );
+                    }
+                    let changed_file = changed_cold.solution_file(&changed);
+                    if let Some((first, second)) = &saved {
+                        write_solution(first, &cold.1);
+                        write_solution(second, &changed_file);
+                    }
+                    (cold, Some(changed_file))
+                }
+            }
+        };
+        let ((cold_plan, cold_file), changed_cold) = (cold, changed_cold);
         // The tiny instances carry their brute-force optimum instead.
         let exhaustive = problem.instance.meta.as_ref().and_then(|m| m["brute_force_optimum"].as_f64());
         let (best, _, proven) = known
@@ -150,42 +194,37 @@ fn main() {
             .cloned()
             .or(exhaustive.map(|m| (m, m, "yes".into())))
             .unwrap_or((f64::NAN, f64::NAN, "?".into()));
+        let bound = cold_file.bound.unwrap_or(0.0);
         let columns = format!(
             "{:<16} {:>9.3} {:>9.3} {:>6.2} {:>7.3} {:>8} {:>9.3} {:>9.3} {:>4}",
             name,
-            cold.plan.makespan,
-            cold.bound,
-            cold.gap() * 100.0,
-            cold.elapsed.as_secs_f64(),
-            format!("{:?}", cold.status),
-            cold.greedy_makespan,
+            cold_plan.makespan,
+            bound,
+            (cold_plan.makespan - bound).max(0.0) / cold_plan.makespan.max(1e-12) * 100.0,
+            cold_file.wall_time_s.unwrap_or(f64::NAN),
+            if cold_file.status.as_deref() == Some("OPTIMAL") { "Optimal" } else { "Feasible" },
+            best_rule(&problem).1.makespan,
             best,
             proven
         );
-        if cold_only {
+        let Some(changed_cold) = changed_cold else {
             println!("{columns}");
             continue;
-        }
-        let changed = Problem::new(with_new_task(&problem.instance)).expect("still valid");
-        let changed_cold = solve(&changed, &options, |_| {}).expect("solvable");
+        };
+        let target = changed_cold.makespan.unwrap_or(f64::NAN);
         let warm_options = Options {
-            warm_start: Some((problem.clone(), cold.plan.clone())),
-            target: Some(changed_cold.plan.makespan),
+            warm_start: Some((problem.clone(), cold_plan)),
+            target: Some(target),
             ..options.clone()
         };
-        let warm = solve(&changed, &warm_options, |_| {}).expect("solvable");
+        let warm = solve(&changed, &warm_options, show).expect("solvable");
         if verbose {
-            eprintln!(
-                "  +1 cold found its plan after {:.3} s; warm {:.3} after {:.3} s",
-                changed_cold.found_after.as_secs_f64(),
-                warm.plan.makespan,
-                warm.found_after.as_secs_f64()
-            );
+            eprintln!("  warm {:.3} after {:.3} s", warm.plan.makespan, warm.found_after.as_secs_f64());
         }
-        let cold_time = changed_cold.elapsed.as_secs_f64();
+        let cold_time = changed_cold.wall_time_s.unwrap_or(f64::NAN);
         println!(
             "{columns} | {:>9.3} {:>7.3} {:>9.3} {:>7.3} {:>6}",
-            changed_cold.plan.makespan,
+            target,
             cold_time,
             warm.plan.makespan,
             warm.elapsed.as_secs_f64(),
@@ -197,6 +236,17 @@ fn main() {
             },
         );
     }
+}
+
+/// A saved cold solve, if there is one.
+fn read_solution(path: &Path) -> Option<SolutionFile> {
+    let text = std::fs::read_to_string(path).ok()?;
+    Some(serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+}
+
+fn write_solution(path: &Path, file: &SolutionFile) {
+    let text = serde_json::to_string_pretty(file).expect("serialisable");
+    std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
 }
 
 /// `--moves N`: one local search per instance, N moves from the best

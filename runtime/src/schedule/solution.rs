@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::partial::Partial;
+use std::collections::BTreeMap;
+
+use super::partial::{NONE, Partial};
 use super::problem::Problem;
 
 /// A complete schedule in the solver's indices.
@@ -28,6 +30,54 @@ impl Plan {
             .map(|plan| plan.iter().map(|&j| (j, partial.start[j])).collect())
             .collect();
         Plan { strategies, robots, makespan: partial.makespan }
+    }
+
+    /// The plan an `mrta-sched-solution/1` document of `problem` holds, or
+    /// what in it does not fit `problem` (check it with `validate` first:
+    /// this only maps ids to indices).
+    pub fn from_solution_file(problem: &Problem, file: &SolutionFile) -> Result<Plan, String> {
+        let subtask_index: BTreeMap<&str, usize> =
+            problem.subtasks.iter().enumerate().map(|(j, s)| (s.id.as_str(), j)).collect();
+        if file.strategies.len() != problem.tasks.len() {
+            return Err(format!("{} strategies for {} tasks", file.strategies.len(), problem.tasks.len()));
+        }
+        let mut robots = vec![Vec::new(); problem.robots.len()];
+        let mut makespan: f64 = 0.0;
+        for schedule in &file.robots {
+            let list = robots.get_mut(schedule.robot).ok_or(format!("no robot {}", schedule.robot))?;
+            for entry in &schedule.schedule {
+                let &j = subtask_index
+                    .get(entry.subtask.as_str())
+                    .ok_or(format!("no subtask {}", entry.subtask))?;
+                list.push((j, entry.start));
+                makespan = makespan.max(entry.start + problem.subtasks[j].duration);
+            }
+        }
+        Ok(Plan { strategies: file.strategies.clone(), robots, makespan })
+    }
+
+    /// This plan, a schedule of `previous`, in `problem`'s indices (matched
+    /// by id): per robot of the plan, that robot in `problem` (`NONE` when it
+    /// is gone) and its subtasks that `problem` still has, with their starts.
+    pub fn carried_over(&self, problem: &Problem, previous: &Problem) -> Vec<(usize, Vec<(usize, f64)>)> {
+        let subtask_index: BTreeMap<&str, usize> =
+            problem.subtasks.iter().enumerate().map(|(j, s)| (s.id.as_str(), j)).collect();
+        let robot_index: BTreeMap<&str, usize> =
+            problem.robots.iter().enumerate().map(|(r, robot)| (robot.id.as_str(), r)).collect();
+        self.robots
+            .iter()
+            .enumerate()
+            .map(|(old_robot, list)| {
+                let r = robot_index.get(previous.robots[old_robot].id.as_str()).copied().unwrap_or(NONE);
+                let kept = list
+                    .iter()
+                    .filter_map(|&(old, start)| {
+                        subtask_index.get(previous.subtasks[old].id.as_str()).map(|&j| (j, start))
+                    })
+                    .collect();
+                (r, kept)
+            })
+            .collect()
     }
 }
 
