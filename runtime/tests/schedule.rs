@@ -721,7 +721,7 @@ fn robot_sequences_time_no_later_than_the_decoder_and_their_search_keeps_every_r
     problems.push(replanned_at(&problems[0], 1.0 / 3.0));
     problems.push(replanned_at(&problems[2], 1.0 / 3.0));
     let mut rng = Rng::new(11);
-    let mut improved = 0;
+    let (mut improved, mut kicks) = (0, 0);
     for problem in &problems {
         let tail = tails(problem);
         for _ in 0..4 {
@@ -733,7 +733,10 @@ fn robot_sequences_time_no_later_than_the_decoder_and_their_search_keeps_every_r
             // earliest timing ends no later.
             let mut sequences = Sequences::of_partial(problem, &decoded).expect("a decode's orders time");
             assert!(sequences.makespan <= decoded.makespan + 1e-9, "{}", problem.name);
-            let Some(better) = sequences.improve(20_000, 200, || false) else { continue };
+            // Kicks soon, so that they are tested too.
+            let found = sequences.improve(20_000, 20, || false);
+            kicks += sequences.kicks;
+            let Some(better) = found else { continue };
             improved += 1;
             assert!(better.is_complete());
             assert!(better.makespan < decoded.makespan);
@@ -749,4 +752,78 @@ fn robot_sequences_time_no_later_than_the_decoder_and_their_search_keeps_every_r
     }
     // Random genomes' plans leave room: the search finds it.
     assert!(improved >= problems.len(), "improved {improved} of {}", 4 * problems.len());
+    assert!(kicks >= problems.len(), "{kicks} kicks");
+}
+
+/// `problem` with one more task: its first, under new ids (a second site
+/// of the same kind, where the first one is).
+fn with_new_task(problem: &Problem) -> Problem {
+    let mut value = serde_json::to_value(&problem.instance).unwrap();
+    let tasks = value["tasks"].as_array_mut().unwrap();
+    let mut task = tasks[0].clone();
+    let rename = |id: &mut serde_json::Value| *id = format!("{}+", id.as_str().unwrap()).into();
+    rename(&mut task["id"]);
+    for strategy in task["strategies"].as_array_mut().unwrap() {
+        rename(&mut strategy["id"]);
+        strategy["subtasks"].as_array_mut().unwrap().iter_mut().for_each(|sub| rename(&mut sub["id"]));
+    }
+    tasks.push(task);
+    Problem::new(serde_json::from_value(value).unwrap()).unwrap()
+}
+
+/// `problem` with its first robot gone and one like it (another id, at the
+/// next robot's start) come in last.
+fn with_a_robot_replaced(problem: &Problem) -> Problem {
+    let mut instance = problem.instance.clone();
+    let mut robot = instance.robots.remove(0);
+    robot.id = format!("{}_twin", robot.id);
+    robot.start = instance.robots.first().map_or(robot.start, |r| r.start);
+    instance.robots.push(robot);
+    Problem::new(instance).unwrap()
+}
+
+#[test]
+fn carried_over_orders_keep_each_robots_order_and_fit_in_what_they_lack() {
+    let mut checked = 0;
+    for name in ["small_03", "medium_01", "medium_02", "large_01", "arc_medium_T12", "ind_large_T30"] {
+        let problem = load(&bench_dir().join(format!("instances/{name}.json")));
+        let (_, decoded) = best_rule(&problem);
+        let plan = Plan::from_partial(&problem, &decoded);
+        let same = Sequences::of_plan(&problem, &problem, &plan).expect("the plan's own orders time");
+        // The plan keeps its orders, so their earliest timing ends no later.
+        assert!(same.makespan <= plan.makespan + 1e-9, "{name}");
+        let later = replanned_at(&problem, 1.0 / 3.0);
+        for (event, changed) in [
+            ("new task", with_new_task(&problem)),
+            ("robot replaced", with_a_robot_replaced(&problem)),
+            ("fixed", later),
+        ] {
+            let sequences = Sequences::of_plan(&changed, &problem, &plan)
+                .unwrap_or_else(|| panic!("{name}, {event}: the orders do not fit"));
+            let partial = sequences.partial();
+            assert!(partial.is_complete(), "{name}, {event}");
+            assert!((partial.makespan - sequences.makespan).abs() < 1e-9, "{name}, {event}");
+            if event == "new task" {
+                // More work in the same orders starts nothing earlier.
+                assert!(sequences.makespan >= same.makespan - 1e-9, "{name}");
+            }
+            let new_plan = Plan::from_partial(&changed, &partial);
+            assert_valid(&changed, &SolutionFile::new(&changed, &new_plan, 0.0, Status::Feasible, 0.0));
+            for f in &changed.fixed {
+                assert!(new_plan.robots[f.robot].iter().any(|&(j, s)| j == f.subtask && s == f.start));
+            }
+            // Each robot still there does its old work in the old order.
+            for (old_robot, list) in plan.robots.iter().enumerate() {
+                let id = &problem.robots[old_robot].id;
+                let Some(r) = changed.robots.iter().position(|robot| &robot.id == id) else { continue };
+                let now: Vec<&str> =
+                    new_plan.robots[r].iter().map(|&(j, _)| changed.subtasks[j].id.as_str()).collect();
+                let old: Vec<&str> = list.iter().map(|&(j, _)| problem.subtasks[j].id.as_str()).collect();
+                let kept: Vec<&str> = now.iter().copied().filter(|id| old.contains(id)).collect();
+                assert_eq!(kept, old, "{name}, {event}: robot {id}");
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 18);
 }

@@ -9,8 +9,6 @@
 //! a fixed number of moves ago; after a long stall the search restarts from
 //! the best genome.
 
-use std::collections::BTreeMap;
-
 use super::greedy::{Decoder, Genome, Placement, Rng, TraceIndex};
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
@@ -341,18 +339,12 @@ pub fn makespan(partial: &Partial) -> f64 {
 /// robot that is gone leaves its subtasks to whichever robot is first free.
 pub fn genome_of_plan(problem: &Problem, previous: &Problem, plan: &Plan) -> Genome {
     let n = problem.subtasks.len();
-    let subtask_index: BTreeMap<&str, usize> =
-        problem.subtasks.iter().enumerate().map(|(j, s)| (s.id.as_str(), j)).collect();
-    let robot_index: BTreeMap<&str, usize> =
-        problem.robots.iter().enumerate().map(|(r, robot)| (robot.id.as_str(), r)).collect();
     let mut choice = super::greedy::least_work_choice(problem);
     let mut priority: Vec<f64> = vec![f64::MAX; n];
     let mut robot = vec![NONE; n];
     let mut placed: Vec<(f64, usize, usize)> = Vec::new();
-    for (old_robot, list) in plan.robots.iter().enumerate() {
-        let r = robot_index.get(previous.robots[old_robot].id.as_str()).copied().unwrap_or(NONE);
-        for (position, &(old, start)) in list.iter().enumerate() {
-            let Some(&j) = subtask_index.get(previous.subtasks[old].id.as_str()) else { continue };
+    for (r, list) in plan.carried_over(problem, previous) {
+        for (position, (j, start)) in list.into_iter().enumerate() {
             placed.push((start, position, j));
             if problem.subtasks[j].capable.contains(&r) {
                 robot[j] = r;

@@ -3,14 +3,23 @@
 //! first, timed as early as those orders allow (longest paths through them).
 //! A tabu search moves what lies on the longest path: swaps two subtasks
 //! next to each other on a robot, moves a subtask (with its same-robot
-//! group) to another robot, or turns an exclusion round. Unlike the list
+//! group) to another robot, or turns an exclusion round; when it stalls, a
+//! kick takes two tasks of the longest path out and puts them back where
+//! they cost least, each with its best strategy. Unlike the list
 //! scheduler, whose decode re-decides every later subtask after a change,
 //! such a move changes only the orders it names, so the search can walk a
-//! plateau of plans the priority genomes jump across.
+//! plateau of plans the priority genomes jump across. A re-plan's orders
+//! come from the plan before the event (`of_plan`).
 
+use super::greedy::Rng;
 use super::local::SECONDARY;
 use super::partial::{NONE, Partial};
 use super::problem::{PrecedenceKind, Problem};
+use super::solution::Plan;
+
+/// How many tasks a kick takes out and puts back (one or three: a few
+/// tenths of a percent longer plans on the benchmark).
+const KICK_TASKS: usize = 2;
 
 /// Why a subtask (or a task's end) starts when it does.
 const RELEASED: usize = usize::MAX;
@@ -66,6 +75,11 @@ pub struct Sequences<'a> {
     anchor: Vec<f64>,
     pub makespan: f64,
     score: f64,
+    /// Timings and kicks so far (the search's budget is counted in timings).
+    timings: usize,
+    pub kicks: usize,
+    /// Which tasks a kick takes out.
+    rng: Rng,
     // Buffers for the timing: out-edges in compressed rows, in-degrees, queue.
     edges: Vec<(usize, usize, f64)>,
     row: Vec<usize>,
@@ -78,31 +92,185 @@ impl<'a> Sequences<'a> {
     /// The orders of a complete schedule, timed; `None` if they do not time
     /// (they always do for a schedule the decoder made).
     pub fn of_partial(problem: &'a Problem, partial: &Partial) -> Option<Sequences<'a>> {
-        let n = problem.subtasks.len();
         let choice = (0..problem.tasks.len())
             .map(|t| partial.strategy[t].unwrap_or(problem.tasks[t].strategies.start))
             .collect();
+        let mut sequences =
+            Sequences::with_orders(problem, choice, partial.robot_plan.clone(), &partial.start);
+        sequences.time()?;
+        sequences.anchor.clone_from(&sequences.start);
+        Some(sequences)
+    }
+
+    /// The orders of `plan`, a schedule of `previous` (the problem before an
+    /// event), carried over to `problem`, with what they leave out (a new
+    /// task, the work of a robot that is gone) put in one subtask at a time
+    /// where it lengthens the plan least, each strategy tried for a task the
+    /// plan does not know. `None` when some subtask fits nowhere.
+    pub fn of_plan(problem: &'a Problem, previous: &Problem, plan: &Plan) -> Option<Sequences<'a>> {
+        let n = problem.subtasks.len();
+        let mut chosen: Vec<Option<usize>> = vec![None; problem.tasks.len()];
+        let mut start = vec![f64::NAN; n];
+        let mut sequences = vec![Vec::new(); problem.robots.len()];
+        let mut fixed = problem.fixed.clone();
+        fixed.sort_by(|a, b| a.start.total_cmp(&b.start));
+        for f in &fixed {
+            chosen[problem.subtasks[f.subtask].task] = Some(problem.subtasks[f.subtask].strategy);
+            sequences[f.robot].push(f.subtask);
+            start[f.subtask] = f.start;
+        }
+        // A task keeps the strategy of its fixed work, or else the plan's.
+        let carried = plan.carried_over(problem, previous);
+        for &(j, _) in carried.iter().flat_map(|(_, list)| list) {
+            let sub = &problem.subtasks[j];
+            chosen[sub.task].get_or_insert(sub.strategy);
+        }
+        // Work that moves keeps its old start for the exclusions' and
+        // start-start precedences' orders (the old plan's, so they agree).
+        let is_fixed = |j: usize| problem.fixed.iter().any(|f| f.subtask == j);
+        for (r, list) in carried {
+            for (j, at) in list {
+                let sub = &problem.subtasks[j];
+                if is_fixed(j) || chosen[sub.task] != Some(sub.strategy) {
+                    continue;
+                }
+                start[j] = at;
+                if r != NONE && sub.capable.contains(&r) {
+                    sequences[r].push(j);
+                }
+            }
+        }
+        // A same-robot group the carried orders split goes in again whole.
+        let robot_of = |sequences: &[Vec<usize>], j: usize| sequences.iter().position(|s| s.contains(&j));
+        for group in &problem.groups {
+            let mut robots: Vec<usize> = group.iter().filter_map(|&k| robot_of(&sequences, k)).collect();
+            robots.dedup();
+            if robots.len() > 1 {
+                for &k in group.iter().filter(|&&k| !is_fixed(k)) {
+                    sequences.iter_mut().for_each(|s| s.retain(|&x| x != k));
+                }
+            }
+        }
+        let default = super::greedy::least_work_choice(problem);
+        let choice = (0..problem.tasks.len()).map(|t| chosen[t].unwrap_or(default[t])).collect();
+        let mut orders = Sequences::with_orders(problem, choice, sequences, &start);
+        for &t in &problem.task_order {
+            let strategies = match chosen[t] {
+                Some(s) => s..s + 1,
+                None => problem.tasks[t].strategies.clone(),
+            };
+            if !orders.insert_best(t, strategies) {
+                return None;
+            }
+        }
+        orders.time()?;
+        orders.anchor.clone_from(&orders.start);
+        orders.choose_leaders();
+        orders.time()?;
+        orders.anchor.clone_from(&orders.start);
+        Some(orders)
+    }
+
+    /// Puts task `t`'s missing subtasks in (`insert_missing`) with each of
+    /// `strategies` in turn and keeps the strategy that scores best; false
+    /// when none fits (the orders are then as they were, but for `t`'s
+    /// strategy).
+    fn insert_best(&mut self, t: usize, strategies: std::ops::Range<usize>) -> bool {
+        let before = self.sequences.clone();
+        let mut best: Option<(f64, usize, Vec<Vec<usize>>)> = None;
+        for s in strategies {
+            self.choice[t] = s;
+            self.sequences.clone_from(&before);
+            self.choose_leaders();
+            let Some(score) = self.insert_missing(t) else { continue };
+            if best.as_ref().is_none_or(|(b, ..)| score < *b - 1e-9) {
+                best = Some((score, s, self.sequences.clone()));
+            }
+        }
+        let Some((_, s, sequences)) = best else {
+            self.sequences = before;
+            return false;
+        };
+        self.choice[t] = s;
+        self.sequences = sequences;
+        self.choose_leaders();
+        true
+    }
+
+    /// Puts each subtask of task `t`'s strategy that no robot has yet where
+    /// the score grows least (on the robot of its group, if one has it).
+    /// Returns the score after, or `None` when one fits nowhere.
+    fn insert_missing(&mut self, t: usize) -> Option<f64> {
+        let problem = self.problem;
+        let robot_of = |sequences: &[Vec<usize>], j: usize| sequences.iter().position(|s| s.contains(&j));
+        for &j in &problem.strategies[self.choice[t]].topological {
+            if robot_of(&self.sequences, j).is_some() {
+                continue;
+            }
+            let bound_to =
+                problem.groups[problem.subtasks[j].group].iter().find_map(|&k| robot_of(&self.sequences, k));
+            let mut best: Option<(f64, usize, usize)> = None;
+            for &r in &problem.subtasks[j].capable {
+                if bound_to.is_some_and(|b| b != r) {
+                    continue;
+                }
+                for at in self.fixed_len[r]..=self.sequences[r].len() {
+                    self.sequences[r].insert(at, j);
+                    if self.time().is_some() && best.is_none_or(|(score, ..)| self.score < score - 1e-9) {
+                        best = Some((self.score, r, at));
+                    }
+                    self.sequences[r].remove(at);
+                }
+            }
+            let (_, r, at) = best?;
+            self.sequences[r].insert(at, j);
+        }
+        self.time()?;
+        Some(self.score)
+    }
+
+    /// Orders not timed yet: fixed subtasks lead `sequences`, `start` gives
+    /// which of two excluded tasks goes first and which subtask a start-start
+    /// successor waits for (`NaN` where unknown: those go later).
+    fn with_orders(
+        problem: &'a Problem,
+        choice: Vec<usize>,
+        sequences: Vec<Vec<usize>>,
+        start: &[f64],
+    ) -> Sequences<'a> {
+        let n = problem.subtasks.len();
         let mut fixed_len = vec![0; problem.robots.len()];
         let mut fixed_start = vec![f64::NAN; n];
         for fixed in &problem.fixed {
             fixed_len[fixed.robot] += 1;
             fixed_start[fixed.subtask] = fixed.start;
         }
+        let task_start = |t: usize| {
+            problem.strategies[choice[t]]
+                .subtasks
+                .clone()
+                .filter(|&j| !start[j].is_nan())
+                .map(|j| start[j])
+                .fold(f64::INFINITY, f64::min)
+        };
         let first_goes_first =
-            problem.exclusions.iter().map(|&(a, b)| partial.task_start[a] <= partial.task_start[b]).collect();
+            problem.exclusions.iter().map(|&(a, b)| task_start(a) <= task_start(b)).collect();
         let mut sequences = Sequences {
             problem,
             choice,
-            sequences: partial.robot_plan.clone(),
+            sequences,
             fixed_len,
             fixed_start,
             first_goes_first,
             leader: vec![NONE; problem.precedences.len()],
             start: vec![0.0; n + problem.tasks.len()],
             cause: vec![RELEASED; n + problem.tasks.len()],
-            anchor: partial.start.clone(),
+            anchor: start.to_vec(),
             makespan: f64::INFINITY,
             score: f64::INFINITY,
+            timings: 0,
+            kicks: 0,
+            rng: Rng::new(problem.subtasks.len() as u64),
             edges: Vec::new(),
             row: Vec::new(),
             targets: Vec::new(),
@@ -110,9 +278,7 @@ impl<'a> Sequences<'a> {
             queue: Vec::new(),
         };
         sequences.choose_leaders();
-        sequences.time()?;
-        sequences.anchor.clone_from(&sequences.start);
-        Some(sequences)
+        sequences
     }
 
     /// The schedule these orders time to.
@@ -157,6 +323,7 @@ impl<'a> Sequences<'a> {
         let n = problem.subtasks.len();
         let nodes = n + problem.tasks.len();
         let duration = |j: usize| problem.subtasks[j].duration;
+        self.timings += 1;
         self.edges.clear();
         for (r, sequence) in self.sequences.iter().enumerate() {
             for pair in sequence.windows(2) {
@@ -376,13 +543,56 @@ impl<'a> Sequences<'a> {
         }
     }
 
-    /// Tabu search for about `evaluations` timings, stopping after
-    /// `patience` steps without a better score or once `out_of_time`;
-    /// returns the best schedule found when it beats the starting one.
+    /// Takes up to `count` tasks of the longest path out (none with fixed
+    /// work) and puts them back one by one, each with the strategy and
+    /// places that cost least given the rest: a step out of a local optimum
+    /// that the single moves cannot take. Returns whether the orders changed.
+    fn kick(&mut self, count: usize) -> bool {
+        let problem = self.problem;
+        let mut tasks: Vec<usize> = self.critical_path().iter().map(|&j| problem.subtasks[j].task).collect();
+        tasks.sort_unstable();
+        tasks.dedup();
+        tasks.retain(|&t| {
+            problem.strategies[self.choice[t]].subtasks.clone().all(|j| self.fixed_start[j].is_nan())
+        });
+        let mut out = Vec::new();
+        while out.len() < count && !tasks.is_empty() {
+            out.push(tasks.swap_remove(self.rng.below(tasks.len())));
+        }
+        if out.is_empty() {
+            return false;
+        }
+        let before = (self.sequences.clone(), self.choice.clone());
+        for &t in &out {
+            let subtasks = problem.strategies[self.choice[t]].subtasks.clone();
+            for sequence in &mut self.sequences {
+                sequence.retain(|j| !subtasks.contains(j));
+            }
+        }
+        for &t in &out {
+            if !self.insert_best(t, problem.tasks[t].strategies.clone()) {
+                (self.sequences, self.choice) = before;
+                self.choose_leaders();
+                self.time();
+                return false;
+            }
+        }
+        self.time();
+        self.anchor.clone_from(&self.start);
+        self.choose_leaders();
+        self.time();
+        self.kicks += 1;
+        true
+    }
+
+    /// Tabu search for about `evaluations` timings (or until `out_of_time`),
+    /// with a kick after each `kick_after` steps without a better score;
+    /// returns the best schedule found when it beats the starting one. The
+    /// orders are left where the search got to, so a later call walks on.
     pub fn improve(
         &mut self,
         evaluations: usize,
-        patience: usize,
+        kick_after: usize,
         out_of_time: impl Fn() -> bool,
     ) -> Option<Partial> {
         let start_makespan = self.makespan;
@@ -391,16 +601,23 @@ impl<'a> Sequences<'a> {
         let mut tabu: Vec<(Move, usize)> = Vec::new();
         let mut moves = Vec::new();
         let mut saved = Vec::new();
-        let mut spent = 0;
+        let budget_end = self.timings + evaluations;
         let mut step = 0;
         let mut since_better = 0;
-        while spent < evaluations && since_better < patience && !out_of_time() {
+        while self.timings < budget_end && !out_of_time() {
+            if since_better >= kick_after {
+                if !self.kick(KICK_TASKS) {
+                    break;
+                }
+                since_better = 0;
+                tabu.clear();
+                self.note_if_better(&mut best_score, &mut best, start_makespan);
+            }
             step += 1;
             self.moves(&mut moves);
             let mut chosen: Option<(f64, usize)> = None;
             for (i, change) in moves.iter().enumerate() {
                 self.apply(change, &mut saved);
-                spent += 1;
                 let timed = self.time().map(|_| self.score);
                 self.undo(change, &mut saved);
                 let Some(score) = timed else { continue };
@@ -426,16 +643,31 @@ impl<'a> Sequences<'a> {
             tabu.retain(|(_, until)| *until >= step);
             tabu.push((reverse, step + 7 + step % 5));
             since_better += 1;
-            if self.score < best_score - 1e-9 {
-                best_score = self.score;
+            if self.note_if_better(&mut best_score, &mut best, start_makespan) {
                 since_better = 0;
-                if self.makespan < start_makespan - 1e-9
-                    && best.as_ref().is_none_or(|(m, _)| self.makespan < *m - 1e-9)
-                {
-                    best = Some((self.makespan, self.partial()));
-                }
             }
         }
         best.map(|(_, partial)| partial)
+    }
+
+    /// Whether the orders as they are score better than `best_score`; if
+    /// so, that is their score now, and `best` their schedule when its
+    /// makespan is also the shortest yet and shorter than `start_makespan`.
+    fn note_if_better(
+        &self,
+        best_score: &mut f64,
+        best: &mut Option<(f64, Partial)>,
+        start_makespan: f64,
+    ) -> bool {
+        if self.score >= *best_score - 1e-9 {
+            return false;
+        }
+        *best_score = self.score;
+        if self.makespan < start_makespan - 1e-9
+            && best.as_ref().is_none_or(|(m, _)| self.makespan < *m - 1e-9)
+        {
+            *best = Some((self.makespan, self.partial()));
+        }
+        true
     }
 }
