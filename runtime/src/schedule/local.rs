@@ -369,6 +369,11 @@ pub fn genome_of_plan(problem: &Problem, previous: &Problem, plan: &Plan) -> Gen
     Genome { choice, priority, robot }
 }
 
+/// The genome of a schedule of `problem` itself (a plan another search found).
+pub fn genome_of_partial(problem: &Problem, partial: &Partial) -> Genome {
+    genome_of_plan(problem, problem, &Plan::from_partial(problem, partial))
+}
+
 /// Warm starts from `plan`: [`genome_of_plan`], and the same with the
 /// subtasks the plan does not know (a new task's) moved to each eighth of
 /// the known order instead of its end, so the decoder tries the new work

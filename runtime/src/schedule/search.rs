@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use super::bound::Bounds;
 use super::greedy::{Genome, Rng, best_rule, decode, random_genome, tails};
-use super::local::{Improver, genome_of_plan, makespan, warm_genomes};
+use super::local::{Improver, genome_of_partial, makespan, warm_genomes};
 use super::lp;
 use super::partial::Partial;
 use super::problem::{InstanceError, Problem};
@@ -378,7 +378,7 @@ pub fn solve(
             solver.offer(better, "tabu search");
         }
         let start = better.unwrap_or(inserted);
-        improvers[0].offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &start)));
+        improvers[0].offer(genome_of_partial(problem, &start));
     }
     let mut open = Some(BinaryHeap::from([Node { bound: solver.bound, partial: root }]));
     // Work is split in rounds counted in decodes and bound evaluations (not
@@ -439,7 +439,7 @@ pub fn solve(
                 .and_then(|mut sequences| sequences.improve(budget, TABU_KICK_AFTER, || solver.out_of_time()))
             {
                 solver.offer(&better, "tabu search");
-                improver.offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &better)));
+                improver.offer(genome_of_partial(problem, &better));
             }
             *had = improver.best_makespan();
         }
@@ -457,11 +457,7 @@ pub fn solve(
                     && makespan(&better) < best - EPS
                 {
                     solver.offer(&better, "tabu walk");
-                    improvers[0].offer(genome_of_plan(
-                        problem,
-                        problem,
-                        &Plan::from_partial(problem, &better),
-                    ));
+                    improvers[0].offer(genome_of_partial(problem, &better));
                     *from = makespan(&better);
                 }
             }
@@ -475,8 +471,7 @@ pub fn solve(
             open = None;
         }
         if solver.best_makespan() < incumbent - EPS {
-            let found = solver.best.clone();
-            improvers[0].offer(genome_of_plan(problem, problem, &Plan::from_partial(problem, &found)));
+            improvers[0].offer(genome_of_partial(problem, &solver.best));
             flat_slices = 0;
         } else if solver.bound <= bound + EPS {
             flat_slices += 1;

@@ -1,9 +1,9 @@
 //! Plans and their `mrta-sched-solution/1` form: the chosen strategy of each
 //! task and each robot's timed sequence of subtasks.
 
-use serde::{Deserialize, Serialize};
-
 use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
 
 use super::partial::{NONE, Partial};
 use super::problem::Problem;
