@@ -195,12 +195,21 @@ fn failure_time(log: &[Value], robot: &str) -> Option<f64> {
     })
 }
 
-/// Kills the last agent with SIGKILL once the run reaches 40 s: no
-/// goodbye, the planner learns of it from the robots' liveliness. The
-/// simulated time of the kill.
+/// Kills the last agent with SIGKILL once the run reaches 10 s, while one
+/// of its robots is under way (in the plans of this scenario
+/// `suppression_uav_2` explores from 6 s to 37 s; killed later, its robots
+/// may have nothing left to do and the mission end before their loss is
+/// noticed): no goodbye, the planner learns of it from the robots'
+/// liveliness. The simulated time of the kill.
 fn kill_last_agent(agents: &mut Agents, log: &Path) -> f64 {
-    wait_until(log, 40.0);
-    let at_kill = entries(log).iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
+    wait_until(log, 10.0);
+    let now = entries(log);
+    let busy = |robot: &str| {
+        let state = |s: &str| now.iter().filter(|e| e["robot"] == robot && e["state"] == s).count();
+        state("started") > state("done")
+    };
+    assert!(AGENTS[2].iter().any(|r| busy(r)), "no robot of the last agent is under way at the kill");
+    let at_kill = now.iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
     let last = agents.0.last_mut().unwrap();
     last.kill().unwrap();
     last.wait().unwrap();
@@ -355,9 +364,8 @@ fn over_ros2(link: Link, lost_within: f64) {
     let run = &mut planners.0[0];
     let mut agents = all_agents(&dir, port, link);
     let log = dir.join("planner.jsonl");
-    wait_until(&log, 20.0);
-    stranger_on_status_topics(link, port, &run_id(&dir));
     let at_kill = kill_last_agent(&mut agents, &log);
+    stranger_on_status_topics(link, port, &run_id(&dir));
     let status = finish(run, Duration::from_secs(180), "the planner", &dir);
     let planner = stderr_of(&dir, "planner");
     assert!(status.success(), "{planner}");
