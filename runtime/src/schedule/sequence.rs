@@ -21,6 +21,11 @@ use super::solution::Plan;
 /// tenths of a percent longer plans on the benchmark).
 const KICK_TASKS: usize = 2;
 
+/// The robot whose sequence holds subtask `j`, if one does.
+fn robot_holding(sequences: &[Vec<usize>], j: usize) -> Option<usize> {
+    sequences.iter().position(|s| s.contains(&j))
+}
+
 /// Why a subtask (or a task's end) starts when it does.
 const RELEASED: usize = usize::MAX;
 
@@ -112,12 +117,14 @@ impl<'a> Sequences<'a> {
         let mut chosen: Vec<Option<usize>> = vec![None; problem.tasks.len()];
         let mut start = vec![f64::NAN; n];
         let mut sequences = vec![Vec::new(); problem.robots.len()];
+        let mut is_fixed = vec![false; n];
         let mut fixed = problem.fixed.clone();
         fixed.sort_by(|a, b| a.start.total_cmp(&b.start));
         for f in &fixed {
             chosen[problem.subtasks[f.subtask].task] = Some(problem.subtasks[f.subtask].strategy);
             sequences[f.robot].push(f.subtask);
             start[f.subtask] = f.start;
+            is_fixed[f.subtask] = true;
         }
         // A task keeps the strategy of its fixed work, or else the plan's.
         let carried = plan.carried_over(problem, previous);
@@ -127,11 +134,10 @@ impl<'a> Sequences<'a> {
         }
         // Work that moves keeps its old start for the exclusions' and
         // start-start precedences' orders (the old plan's, so they agree).
-        let is_fixed = |j: usize| problem.fixed.iter().any(|f| f.subtask == j);
         for (r, list) in carried {
             for (j, at) in list {
                 let sub = &problem.subtasks[j];
-                if is_fixed(j) || chosen[sub.task] != Some(sub.strategy) {
+                if is_fixed[j] || chosen[sub.task] != Some(sub.strategy) {
                     continue;
                 }
                 start[j] = at;
@@ -141,12 +147,11 @@ impl<'a> Sequences<'a> {
             }
         }
         // A same-robot group the carried orders split goes in again whole.
-        let robot_of = |sequences: &[Vec<usize>], j: usize| sequences.iter().position(|s| s.contains(&j));
         for group in &problem.groups {
-            let mut robots: Vec<usize> = group.iter().filter_map(|&k| robot_of(&sequences, k)).collect();
+            let mut robots: Vec<usize> = group.iter().filter_map(|&k| robot_holding(&sequences, k)).collect();
             robots.dedup();
             if robots.len() > 1 {
-                for &k in group.iter().filter(|&&k| !is_fixed(k)) {
+                for &k in group.iter().filter(|&&k| !is_fixed[k]) {
                     sequences.iter_mut().for_each(|s| s.retain(|&x| x != k));
                 }
             }
@@ -163,10 +168,7 @@ impl<'a> Sequences<'a> {
                 return None;
             }
         }
-        orders.time()?;
-        orders.anchor.clone_from(&orders.start);
-        orders.choose_leaders();
-        orders.time()?;
+        orders.settle()?;
         orders.anchor.clone_from(&orders.start);
         Some(orders)
     }
@@ -202,13 +204,13 @@ impl<'a> Sequences<'a> {
     /// Returns the score after, or `None` when one fits nowhere.
     fn insert_missing(&mut self, t: usize) -> Option<f64> {
         let problem = self.problem;
-        let robot_of = |sequences: &[Vec<usize>], j: usize| sequences.iter().position(|s| s.contains(&j));
         for &j in &problem.strategies[self.choice[t]].topological {
-            if robot_of(&self.sequences, j).is_some() {
+            if robot_holding(&self.sequences, j).is_some() {
                 continue;
             }
-            let bound_to =
-                problem.groups[problem.subtasks[j].group].iter().find_map(|&k| robot_of(&self.sequences, k));
+            let bound_to = problem.groups[problem.subtasks[j].group]
+                .iter()
+                .find_map(|&k| robot_holding(&self.sequences, k));
             let mut best: Option<(f64, usize, usize)> = None;
             for &r in &problem.subtasks[j].capable {
                 if bound_to.is_some_and(|b| b != r) {
@@ -467,12 +469,11 @@ impl<'a> Sequences<'a> {
         let n = problem.subtasks.len();
         out.clear();
         let position = |r: usize, j: usize| self.sequences[r].iter().position(|&k| k == j);
-        let robot_of = |j: usize| (0..self.sequences.len()).find(|&r| self.sequences[r].contains(&j));
         for j in self.critical_path() {
             if !self.fixed_start[j].is_nan() {
                 continue;
             }
-            let Some(r) = robot_of(j) else { continue };
+            let Some(r) = robot_holding(&self.sequences, j) else { continue };
             let Some(at) = position(r, j) else { continue };
             if at > self.fixed_len[r] && self.cause[j] == self.sequences[r][at - 1] {
                 out.push(Move::Swap { robot: r, at });
@@ -577,12 +578,18 @@ impl<'a> Sequences<'a> {
                 return false;
             }
         }
-        self.time();
-        self.anchor.clone_from(&self.start);
-        self.choose_leaders();
-        self.time();
+        self.settle();
         self.kicks += 1;
         true
+    }
+
+    /// Times the orders, takes that as where they are (`anchor`), chooses
+    /// the start-start leaders by it and times again with them.
+    fn settle(&mut self) -> Option<f64> {
+        self.time()?;
+        self.anchor.clone_from(&self.start);
+        self.choose_leaders();
+        self.time()
     }
 
     /// Tabu search for about `evaluations` timings (or until `out_of_time`),
@@ -631,7 +638,7 @@ impl<'a> Sequences<'a> {
             // Undoing it at once is what the tabu list forbids.
             let reverse = match change {
                 Move::Reassign { subtask, .. } => {
-                    let from = self.sequences.iter().position(|s| s.contains(&subtask)).unwrap_or(NONE);
+                    let from = robot_holding(&self.sequences, subtask).unwrap_or(NONE);
                     Move::Reassign { subtask, to: from, shift: 0 }
                 }
                 other => other,
