@@ -8,7 +8,8 @@
 //! `--method milp` runs the paper's strategy search with a MILP per node
 //! instead (cold solves only); `--tiny` takes the instances of `tiny/`.
 //! `--moves N` measures the local search alone: N moves from the priority
-//! rules' plan per instance, the same moves whatever the machine, timed.
+//! rules' plan per instance, the same moves whatever the machine, timed;
+//! `--tabu N` the same for the tabu search over robot sequences, N timings.
 //! `--replans DIR` saves each instance's two cold solves in DIR (as
 //! `mrta-sched-solution/1`, `NAME.sSEED.json` and `NAME.sSEED.changed.json`)
 //! and, when they are there, reads them instead of solving again: two builds'
@@ -17,7 +18,7 @@
 //! stderr, and so does when the changed instance's cold and warm solves
 //! found their plans.
 //!
-//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [--replans DIR] [FILTER]`
+//! Usage: `cargo run --release -p dexter-bench --bin bench-sched [--time-limit S] [--seed N] [--cold-only] [--method hybrid|milp] [--tiny] [--moves N] [--tabu N] [--replans DIR] [FILTER]`
 
 mod files;
 
@@ -28,6 +29,8 @@ use std::time::Duration;
 use dexter_runtime::schedule::greedy::best_rule;
 use dexter_runtime::schedule::local::Improver;
 use dexter_runtime::schedule::problem::{Instance, Problem};
+use dexter_runtime::schedule::search::TABU_KICK_AFTER;
+use dexter_runtime::schedule::sequence::Sequences;
 use dexter_runtime::schedule::{Method, Options, Plan, Progress, SolutionFile, solve};
 
 fn best_known(dir: &Path) -> BTreeMap<String, (f64, f64, String)> {
@@ -68,6 +71,7 @@ fn main() {
     let mut method = Method::Hybrid;
     let mut set = "instances";
     let mut moves: Option<u64> = None;
+    let mut timings: Option<usize> = None;
     let mut replans: Option<PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -88,6 +92,7 @@ fn main() {
             },
             "--tiny" => set = "tiny",
             "--moves" => moves = args.next().and_then(|s| s.parse().ok()),
+            "--tabu" => timings = args.next().and_then(|s| s.parse().ok()),
             "--replans" => replans = args.next().map(PathBuf::from),
             _ => filter = arg,
         }
@@ -101,6 +106,10 @@ fn main() {
         .collect();
     if let Some(moves) = moves {
         local_search_throughput(&files, moves, seed);
+        return;
+    }
+    if let Some(timings) = timings {
+        tabu_throughput(&files, timings);
         return;
     }
     println!(
@@ -123,9 +132,8 @@ fn main() {
     let options =
         Options { time_limit: Duration::from_secs_f64(time_limit), seed, method, ..Options::default() };
     for path in files {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let text = std::fs::read_to_string(&path).expect("readable instance");
-        let problem = match Problem::from_json(&text) {
+        let (name, problem) = read_instance(&path);
+        let problem = match problem {
             Ok(p) => p,
             Err(error) => {
                 println!("{name:<16} error: {error}");
@@ -244,6 +252,13 @@ fn read_solution(path: &Path) -> Option<SolutionFile> {
     Some(serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
 }
 
+/// An instance file's name without its extension, and its problem.
+fn read_instance(path: &Path) -> (String, Result<Problem, String>) {
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let text = std::fs::read_to_string(path).expect("readable instance");
+    (name, Problem::from_json(&text).map_err(|e| e.to_string()))
+}
+
 fn write_solution(path: &Path, file: &SolutionFile) {
     let text = serde_json::to_string_pretty(file).expect("serialisable");
     std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -256,9 +271,7 @@ fn local_search_throughput(files: &[PathBuf], moves: u64, seed: u64) {
     println!("{:<16} {:>8} {:>9} {:>9} {:>12}", "instance", "subtasks", "makespan", "time_s", "moves_per_s");
     let mut total = 0.0;
     for path in files {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let text = std::fs::read_to_string(path).expect("readable instance");
-        let Ok(problem) = Problem::from_json(&text) else { continue };
+        let (name, Ok(problem)) = read_instance(path) else { continue };
         let (genome, _) = best_rule(&problem);
         let mut improver = Improver::new(&problem, genome, seed);
         let started = std::time::Instant::now();
@@ -273,6 +286,36 @@ fn local_search_throughput(files: &[PathBuf], moves: u64, seed: u64) {
             improver.best_makespan(),
             seconds,
             moves as f64 / seconds
+        );
+    }
+    println!("total {total:.3} s");
+}
+
+/// `--tabu N`: one tabu search over robot sequences per instance, N timings
+/// from the best priority rule's plan: how long they take and the makespan
+/// they reach (the same on any machine, so two builds compare timing for
+/// timing).
+fn tabu_throughput(files: &[PathBuf], timings: usize) {
+    println!(
+        "{:<16} {:>8} {:>9} {:>9} {:>12}",
+        "instance", "subtasks", "makespan", "time_s", "timings_per_s"
+    );
+    let mut total = 0.0;
+    for path in files {
+        let (name, Ok(problem)) = read_instance(path) else { continue };
+        let (_, partial) = best_rule(&problem);
+        let Some(mut sequences) = Sequences::of_partial(&problem, &partial) else { continue };
+        let started = std::time::Instant::now();
+        let better = sequences.improve(timings, TABU_KICK_AFTER, || false);
+        let seconds = started.elapsed().as_secs_f64();
+        total += seconds;
+        let makespan = better.map_or(sequences.makespan, |p| Plan::from_partial(&problem, &p).makespan);
+        println!(
+            "{name:<16} {:>8} {:>9.3} {:>9.3} {:>12.0}",
+            problem.subtasks.len(),
+            makespan,
+            seconds,
+            sequences.timings as f64 / seconds
         );
     }
     println!("total {total:.3} s");

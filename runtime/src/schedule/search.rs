@@ -118,7 +118,7 @@ const EPS: f64 = 1e-7;
 /// (split among the searches), and the steps it goes without a better plan
 /// before a kick (12 or 25 about the same on the benchmark, 100 0.3% longer).
 const TABU_SHARE: f64 = 0.5;
-const TABU_KICK_AFTER: usize = 50;
+pub const TABU_KICK_AFTER: usize = 50;
 /// The tabu search's timings on a re-plan's carried-over orders.
 const WARM_TABU: usize = 16_000;
 

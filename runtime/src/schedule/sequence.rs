@@ -81,14 +81,20 @@ pub struct Sequences<'a> {
     pub makespan: f64,
     score: f64,
     /// Timings and kicks so far (the search's budget is counted in timings).
-    timings: usize,
+    pub timings: usize,
     pub kicks: usize,
     /// Which tasks a kick takes out.
     rng: Rng,
-    // Buffers for the timing: out-edges in compressed rows, in-degrees, queue.
+    // Buffers for the timing: the out-edges but the robots' orders in
+    // compressed rows with their in-degrees, and the strategies, leaders and
+    // exclusion orders they were built for; each subtask's successor on its
+    // robot with the lag; in-degrees and queue.
     edges: Vec<(usize, usize, f64)>,
     row: Vec<usize>,
     targets: Vec<(usize, f64)>,
+    row_indegree: Vec<usize>,
+    rows_for: (Vec<usize>, Vec<usize>, Vec<bool>),
+    successor: Vec<(usize, f64)>,
     indegree: Vec<usize>,
     queue: Vec<usize>,
 }
@@ -276,6 +282,9 @@ impl<'a> Sequences<'a> {
             edges: Vec::new(),
             row: Vec::new(),
             targets: Vec::new(),
+            row_indegree: Vec::new(),
+            rows_for: (Vec::new(), Vec::new(), Vec::new()),
+            successor: Vec::new(),
             indegree: Vec::new(),
             queue: Vec::new(),
         };
@@ -317,22 +326,15 @@ impl<'a> Sequences<'a> {
         }
     }
 
-    /// Times the orders: every subtask as early as its robot's sequence, its
-    /// `after` subtasks, its task's precedences and the exclusions' orders
-    /// allow. Returns the makespan, or `None` when the orders form a cycle.
-    fn time(&mut self) -> Option<f64> {
+    /// The out-edges in compressed rows and the in-degrees of everything
+    /// but the robots' orders: `after` within a strategy, subtask to its
+    /// task's end, the precedences and the exclusions' orders.
+    fn build_rows(&mut self) {
         let problem = self.problem;
         let n = problem.subtasks.len();
         let nodes = n + problem.tasks.len();
         let duration = |j: usize| problem.subtasks[j].duration;
-        self.timings += 1;
         self.edges.clear();
-        for (r, sequence) in self.sequences.iter().enumerate() {
-            for pair in sequence.windows(2) {
-                let (a, b) = (pair[0], pair[1]);
-                self.edges.push((a, b, duration(a) + problem.travel_time(r, Some(a), b)));
-            }
-        }
         for t in 0..problem.tasks.len() {
             for j in problem.strategies[self.choice[t]].subtasks.clone() {
                 for &a in &problem.subtasks[j].after {
@@ -356,15 +358,13 @@ impl<'a> Sequences<'a> {
                 self.edges.push((n + first, j, 0.0));
             }
         }
-        // Compressed rows of out-edges, and each node's earliest start
-        // before anything it waits for.
         self.row.clear();
         self.row.resize(nodes + 1, 0);
-        self.indegree.clear();
-        self.indegree.resize(nodes, 0);
+        self.row_indegree.clear();
+        self.row_indegree.resize(nodes, 0);
         for &(a, b, _) in &self.edges {
             self.row[a + 1] += 1;
-            self.indegree[b] += 1;
+            self.row_indegree[b] += 1;
         }
         for v in 0..nodes {
             self.row[v + 1] += self.row[v];
@@ -379,6 +379,39 @@ impl<'a> Sequences<'a> {
         }
         self.row.copy_within(0..nodes, 1);
         self.row[0] = 0;
+        self.rows_for.0.clone_from(&self.choice);
+        self.rows_for.1.clone_from(&self.leader);
+        self.rows_for.2.clone_from(&self.first_goes_first);
+    }
+
+    /// Times the orders: every subtask as early as its robot's sequence, its
+    /// `after` subtasks, its task's precedences and the exclusions' orders
+    /// allow. Returns the makespan, or `None` when the orders form a cycle.
+    fn time(&mut self) -> Option<f64> {
+        let problem = self.problem;
+        let n = problem.subtasks.len();
+        let nodes = n + problem.tasks.len();
+        let duration = |j: usize| problem.subtasks[j].duration;
+        self.timings += 1;
+        // The edges other than the robots' own orders change only with the
+        // strategies, leaders and exclusion orders: rebuilt when those did.
+        if self.row.len() != nodes + 1
+            || self.rows_for.0 != self.choice
+            || self.rows_for.1 != self.leader
+            || self.rows_for.2 != self.first_goes_first
+        {
+            self.build_rows();
+        }
+        self.indegree.clone_from(&self.row_indegree);
+        self.successor.clear();
+        self.successor.resize(n, (NONE, 0.0));
+        for (r, sequence) in self.sequences.iter().enumerate() {
+            for pair in sequence.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                self.successor[a] = (b, duration(a) + problem.travel_time(r, Some(a), b));
+                self.indegree[b] += 1;
+            }
+        }
         self.start[n..].fill(f64::NEG_INFINITY);
         self.cause.fill(RELEASED);
         self.queue.clear();
@@ -406,8 +439,8 @@ impl<'a> Sequences<'a> {
         while head < self.queue.len() {
             let v = self.queue[head];
             head += 1;
-            for e in self.row[v]..self.row[v + 1] {
-                let (w, lag) = self.targets[e];
+            let next = self.successor.get(v).filter(|(w, _)| *w != NONE);
+            for &(w, lag) in next.into_iter().chain(&self.targets[self.row[v]..self.row[v + 1]]) {
                 let at = self.start[v] + lag;
                 if !is_fixed(w) {
                     if at > self.start[w] {
