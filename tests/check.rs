@@ -88,33 +88,9 @@ fn all_missions_at_once_share_imported_files() {
     assert_eq!(loaded.len(), files.len(), "each file is loaded once: {loaded:?}");
 }
 
-/// A scratch directory for one test, removed when dropped.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(name: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("dexterc-test-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Scratch(dir)
-    }
-
-    fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> &Self {
-        let path = self.0.join(name);
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(path, contents).unwrap();
-        self
-    }
-
-    fn check(&self, file: &str) -> Output {
-        dexterc(&["check", "--format", "json", file], &self.0)
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// `dexterc check --format json FILE` in `dir`.
+fn check_in(dir: &Path, file: &str) -> Output {
+    dexterc(&["check", "--format", "json", file], dir)
 }
 
 /// Exit 1 with at least one error diagnostic of `code`.
@@ -128,7 +104,7 @@ fn assert_rejected(output: &Output, code: &str) {
 
 #[test]
 fn hostile_input_gives_diagnostics_not_panics() {
-    let scratch = Scratch::new("hostile");
+    let scratch = common::Scratch::new("hostile");
     scratch
         .write("empty.dx", "")
         .write("junk.dx", (0..4096u32).map(|i| (i * 7919 % 251) as u8).collect::<Vec<u8>>())
@@ -161,7 +137,7 @@ fn hostile_input_gives_diagnostics_not_panics() {
         ("deep_ltl.dx", "E0002"),
         ("wide_ltl.dx", "E0002"),
     ] {
-        let output = scratch.check(file);
+        let output = check_in(&scratch, file);
         assert_rejected(&output, code);
         let count = json(&output)["diagnostics"].as_array().unwrap().len();
         assert_eq!(
@@ -175,7 +151,7 @@ fn hostile_input_gives_diagnostics_not_panics() {
 
 #[test]
 fn unusual_but_valid_layouts_check_clean() {
-    let scratch = Scratch::new("layouts");
+    let scratch = common::Scratch::new("layouts");
     let flat = "world yard {\narea 10 m x 10 m\n}\nskill scan {\ntakes 1 s\n}\nrobot r {\nflies at 1 m/s\ncan scan\n}\n\
                 task explore\ntask inspect\nmission {\neventually explore\n(inspect) or explore\n}\n\
                 strategy explore {\ngo: r does scan\n}\n";
@@ -187,38 +163,38 @@ fn unusual_but_valid_layouts_check_clean() {
         .write("crlf.dx", flat.replace('\n', "\r\n"))
         .write("comment_cr.dx", "// a comment\rtask a\rmission {\r    eventually a\r    always eventually a\r}\r");
     for file in ["commented.dx", "strings.dx", "flat.dx", "cr.dx", "crlf.dx", "comment_cr.dx"] {
-        let output = scratch.check(file);
+        let output = check_in(&scratch, file);
         assert_eq!(output.status.code(), Some(0), "{file}: {}", String::from_utf8_lossy(&output.stdout));
     }
     // A long file of unindented items stays linear and clean.
     let many: String = (0..3000).map(|i| format!("skill s{i} {{\ntakes 1 s\n}}\n")).collect();
     scratch.write("many.dx", many);
-    assert_eq!(scratch.check("many.dx").status.code(), Some(0));
+    assert_eq!(check_in(&scratch, "many.dx").status.code(), Some(0));
 }
 
 #[test]
 fn unreadable_files_and_bad_usage_exit_2() {
-    let scratch = Scratch::new("usage");
+    let scratch = common::Scratch::new("usage");
     scratch.write("ok.dx", "task a\n").write("dir/x.dx", "task b\n");
-    let missing = dexterc(&["check", "missing.dx"], &scratch.0);
+    let missing = dexterc(&["check", "missing.dx"], &scratch);
     assert_eq!(missing.status.code(), Some(2));
     assert!(stderr(&missing).contains("cannot read `missing.dx`"), "{}", stderr(&missing));
-    assert_eq!(dexterc(&["check", "dir"], &scratch.0).status.code(), Some(2));
-    assert_eq!(dexterc(&["check"], &scratch.0).status.code(), Some(2));
-    assert_eq!(dexterc(&["check", "--format", "xml", "ok.dx"], &scratch.0).status.code(), Some(2));
-    assert_eq!(dexterc(&["frobnicate"], &scratch.0).status.code(), Some(2));
-    assert_eq!(dexterc(&["explain", "E9999"], &scratch.0).status.code(), Some(2));
+    assert_eq!(dexterc(&["check", "dir"], &scratch).status.code(), Some(2));
+    assert_eq!(dexterc(&["check"], &scratch).status.code(), Some(2));
+    assert_eq!(dexterc(&["check", "--format", "xml", "ok.dx"], &scratch).status.code(), Some(2));
+    assert_eq!(dexterc(&["frobnicate"], &scratch).status.code(), Some(2));
+    assert_eq!(dexterc(&["explain", "E9999"], &scratch).status.code(), Some(2));
     // One unreadable root does not hide the others' diagnostics.
-    let mixed = dexterc(&["check", "ok.dx", "missing.dx"], &scratch.0);
+    let mixed = dexterc(&["check", "ok.dx", "missing.dx"], &scratch);
     assert_eq!(mixed.status.code(), Some(2));
     assert!(stderr(&mixed).contains("checked 1 file"), "{}", stderr(&mixed));
 }
 
 #[test]
 fn warnings_alone_exit_0_and_colour_follows_no_color() {
-    let scratch = Scratch::new("warnings");
+    let scratch = common::Scratch::new("warnings");
     scratch.write("w.dx", "skill swim { takes 1 s }\nskill fly { takes 1 s }\nrobot r { flies at 1 m/s can fly }\ntask a\nmission { always eventually a }\n");
-    let output = dexterc(&["check", "w.dx"], &scratch.0);
+    let output = dexterc(&["check", "w.dx"], &scratch);
     assert_eq!(output.status.code(), Some(0));
     let text = stderr(&output);
     assert!(text.contains("W0002") && text.contains("0 errors, 1 warning"), "{text}");
@@ -259,13 +235,13 @@ mod mutations {
                     _ => {}
                 }
             }
-            let scratch = Scratch::new(&format!("mutation-{which}"));
+            let scratch = common::Scratch::new(&format!("mutation-{which}"));
             for file in &files {
                 scratch.write(file, std::fs::read(root().join(file)).unwrap());
             }
             scratch.write(target, &bytes);
             for format in ["human", "json"] {
-                let output = dexterc(&["check", "--format", format, target], &scratch.0);
+                let output = dexterc(&["check", "--format", format, target], &scratch);
                 let code = output.status.code();
                 prop_assert!(matches!(code, Some(0 | 1)), "{format}: {:?}\n{}", output.status, stderr(&output));
                 if format == "json" {

@@ -129,8 +129,7 @@ fn ltl_translation_refuses_bad_and_huge_formulas() {
 
 #[test]
 fn observations_never_share_a_proposition_with_a_task() {
-    let dir = std::env::temp_dir().join(format!("dexterc-compile-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("observations");
     let mission = "feature fire\ntask obs_fire\ntask extinguish(f: fire)\n\
                    mission {\n    eventually obs_fire\n    on fire f => eventually extinguish(f)\n}\n";
     std::fs::write(dir.join("m.dx"), mission).unwrap();
@@ -139,7 +138,6 @@ fn observations_never_share_a_proposition_with_a_task() {
         .current_dir(&dir)
         .output()
         .unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
     let document: serde_json::Value = serde_json::from_slice(&output.stdout).expect("JSON");
     let names: Vec<&str> =
         document["propositions"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();

@@ -3,7 +3,7 @@
 //! diagnostics are shown; a draft without a model is refused. (The repair
 //! loop itself is tested in `dexter_runtime::draft`.)
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use dexter_runtime::llm::cassette::Cassette;
 use dexter_runtime::llm::{Completion, Usage};
@@ -36,8 +36,8 @@ strategy extinguish(f) when water_reservoir "fill, then spray" {
 
 /// A folder with the fleet files and a cassette answering the first
 /// request with `answer`.
-fn folder(name: &str, answer: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-draft-{}-{name}", std::process::id()));
+fn folder(name: &str, answer: &str) -> common::Scratch {
+    let dir = common::Scratch::new(name);
     std::fs::create_dir_all(dir.join("fleets")).unwrap();
     let fleets = Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/fleets");
     for file in ["emergency.dx", "common.dx"] {
@@ -70,7 +70,6 @@ fn a_clean_answer_is_printed_or_written() {
     assert_eq!(std::fs::read_to_string(dir.join("draft.dx")).unwrap(), CLEAN);
     // The written mission checks clean on its own.
     assert!(common::dexterc_in(&dir, &["check", "draft.dx"], &[]).status.success());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -91,5 +90,4 @@ fn an_answer_that_does_not_check_is_never_written() {
         common::dexterc_in(&dir, &["draft", TEXT, "--fleet", "fleets/emergency.dx", "--llm", "rules"], &[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("`draft` needs a model"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }

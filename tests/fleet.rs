@@ -8,11 +8,13 @@
 //! the end with an agent killed and bad messages on a status topic, as
 //! `rmw_zenoh` carries them and over DDS (`RMW_IMPLEMENTATION`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+
+mod common;
 
 const INDUSTRIAL: &str = "missions/industrial_emergency.dx";
 
@@ -26,12 +28,6 @@ const AGENTS: [&[&str]; 3] = [
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-fleet-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// A port nothing listens on now.
@@ -54,7 +50,7 @@ fn spawn(dir: &Path, name: &str, args: &[String], link: Link) -> Child {
         .args(args)
         .env("NO_COLOR", "1")
         // Default recordings out of the checkout.
-        .env("DEXTER_RUNS", Path::new(env!("CARGO_TARGET_TMPDIR")).join("runs"))
+        .env("DEXTER_RUNS", common::runs_folder())
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(stderr)
@@ -243,7 +239,7 @@ impl Drop for Agents {
 
 #[test]
 fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
-    let dir = scratch("three");
+    let dir = common::Scratch::new("three");
     let port = free_port();
     let mut planners = Agents(vec![planner(&dir, "planner", port, "zenoh")]);
     let run = &mut planners.0[0];
@@ -293,7 +289,7 @@ fn three_agents_run_scenario_i_and_bad_messages_are_dropped() {
 
 #[test]
 fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
-    let dir = scratch("kill");
+    let dir = common::Scratch::new("kill");
     let port = free_port();
     let mut planners = Agents(vec![planner(&dir, "planner", port, "zenoh")]);
     let run = &mut planners.0[0];
@@ -313,7 +309,7 @@ fn an_agent_killed_mid_mission_loses_its_robots_and_the_rest_carry_on() {
 
 #[test]
 fn a_restarted_planner_finds_the_agents_again() {
-    let dir = scratch("restart");
+    let dir = common::Scratch::new("restart");
     let port = free_port();
     let _agents = all_agents(&dir, port, "zenoh");
     let mut planners = Agents(vec![planner(&dir, "first", port, "zenoh")]);
@@ -358,7 +354,7 @@ fn over_ros2_on_dds_three_agents_run_scenario_i_survive_a_kill_and_drop_bad_mess
 /// Status on one status topic, and a Status of an old schema on another.
 #[cfg(feature = "ros2")]
 fn over_ros2(link: Link, lost_within: f64) {
-    let dir = scratch(link);
+    let dir = common::Scratch::new(link);
     let port = free_port();
     let mut planners = Agents(vec![planner(&dir, "planner", port, link)]);
     let run = &mut planners.0[0];

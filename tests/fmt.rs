@@ -5,16 +5,7 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use common::dexterc_in;
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-fmt-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 const MESSY: &str =
     "task  explore\"map it\"   // the goal\nworld w{area 2 m x 2 m}\nmission {\n eventually explore\n}\n";
@@ -22,7 +13,7 @@ const TIDY: &str = "task explore \"map it\"  // the goal\nworld w { area 2 m x 2
 
 #[test]
 fn check_lists_files_that_would_change_and_writes_nothing() {
-    let dir = scratch("check");
+    let dir = common::Scratch::new("check");
     std::fs::write(dir.join("messy.dx"), MESSY).unwrap();
     std::fs::write(dir.join("tidy.dx"), TIDY).unwrap();
     let out = dexterc_in(&dir, &["fmt", "--check", "messy.dx", "tidy.dx"], &[]);
@@ -31,12 +22,11 @@ fn check_lists_files_that_would_change_and_writes_nothing() {
     assert_eq!(std::fs::read_to_string(dir.join("messy.dx")).unwrap(), MESSY);
     let clean = dexterc_in(&dir, &["fmt", "--check", "tidy.dx"], &[]);
     assert_eq!(clean.status.code(), Some(0));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn fmt_rewrites_in_place_and_keeps_the_meaning() {
-    let dir = scratch("rewrite");
+    let dir = common::Scratch::new("rewrite");
     std::fs::write(dir.join("messy.dx"), MESSY).unwrap();
     let out = dexterc_in(&dir, &["fmt", "messy.dx"], &[]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
@@ -47,12 +37,11 @@ fn fmt_rewrites_in_place_and_keeps_the_meaning() {
     assert_eq!(again.status.code(), Some(0));
     let check = dexterc_in(&dir, &["check", "messy.dx"], &[]);
     assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn syntax_errors_are_reported_and_the_file_left_alone() {
-    let dir = scratch("broken");
+    let dir = common::Scratch::new("broken");
     let broken = "robot r {\n  count 1\n";
     std::fs::write(dir.join("broken.dx"), broken).unwrap();
     std::fs::write(dir.join("messy.dx"), MESSY).unwrap();
@@ -63,12 +52,11 @@ fn syntax_errors_are_reported_and_the_file_left_alone() {
     assert_eq!(std::fs::read_to_string(dir.join("broken.dx")).unwrap(), broken);
     // The other file is still formatted.
     assert_eq!(std::fs::read_to_string(dir.join("messy.dx")).unwrap(), TIDY);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn unreadable_files_and_bad_usage_are_exit_two() {
-    let dir = scratch("unreadable");
+    let dir = common::Scratch::new("unreadable");
     std::fs::write(dir.join("tidy.dx"), TIDY).unwrap();
     let missing = dexterc_in(&dir, &["fmt", "missing.dx", "tidy.dx"], &[]);
     assert_eq!(missing.status.code(), Some(2));
@@ -77,5 +65,4 @@ fn unreadable_files_and_bad_usage_are_exit_two() {
     assert_eq!(dexterc_in(&dir, &["fmt"], &[]).status.code(), Some(2));
     std::fs::write(dir.join("binary.dx"), b"task \xff\n").unwrap();
     assert_eq!(dexterc_in(&dir, &["fmt", "binary.dx"], &[]).status.code(), Some(1));
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,7 +3,7 @@
 //! session, plans that the independent validator accepts, a model that
 //! cannot answer falling back, and clean errors on bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 mod common;
@@ -14,12 +14,6 @@ fn dexterc(args: &[&str]) -> Output {
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-plan-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 const INDUSTRIAL: &str = "missions/industrial_emergency.dx";
@@ -70,14 +64,13 @@ fn validated_plan(mission: &str, scene: &str, llm: &str, name: &str) -> serde_js
         dexterc(&["plan", mission, "--scene", scene, "--llm", llm, "--format", "json", "--time-limit", "1"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let dir = scratch(name);
+    let dir = common::Scratch::new(name);
     let instance = dir.join("instance.json");
     let solution = dir.join("solution.json");
     std::fs::write(&instance, json["instance"].to_string()).unwrap();
     std::fs::write(&solution, json["solution"].to_string()).unwrap();
     let checked = dexterc(&["validate", instance.to_str().unwrap(), solution.to_str().unwrap()]);
     assert!(checked.status.success(), "{}", text(&checked.stderr));
-    std::fs::remove_dir_all(&dir).unwrap();
     json
 }
 
@@ -183,7 +176,7 @@ fn a_model_without_answers_falls_back_to_the_declared_strategies() {
 
 #[test]
 fn bad_input_is_a_clear_message_and_no_panic() {
-    let dir = scratch("bad");
+    let dir = common::Scratch::new("bad");
     let scene = dir.join("scene.json");
     std::fs::write(
         &scene,
@@ -233,7 +226,6 @@ fn bad_input_is_a_clear_message_and_no_panic() {
     {
         assert!(stderr.contains(part), "{part}: {stderr}");
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -242,7 +234,7 @@ fn the_shipped_replay_plugin_in_its_sandbox_answers_as_the_native_replay_does() 
     // the `replay` WebAssembly plugin (the cassette handed over as the
     // operator's configuration value), must give the same layered DAG.
     let cassette = "runtime/tests/cassettes/industrial_four_stages.json";
-    let dir = scratch("wasm-replay");
+    let dir = common::Scratch::new("wasm-replay");
     let operator = dir.join("plugins.json");
     let text_of_cassette = std::fs::read_to_string(cassette).unwrap();
     let settings = serde_json::json!({"plugins": {"replay": {"config": {"cassette": text_of_cassette}}}});
@@ -256,7 +248,6 @@ fn the_shipped_replay_plugin_in_its_sandbox_answers_as_the_native_replay_does() 
     assert!(plugin.status.success(), "{}", text(&plugin.stderr));
     assert!(text(&plugin.stdout).contains("[model, answer 1]"), "{}", text(&plugin.stdout));
     assert_eq!(text(&plugin.stdout), text(&native.stdout));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

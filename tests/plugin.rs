@@ -9,16 +9,9 @@ fn dexterc(args: &[&str], cache: &Path) -> std::process::Output {
     common::dexterc_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args, &[("DEXTER_CACHE_DIR", cache)])
 }
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-plugin-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn check_names_the_world_and_probes_a_provider() {
-    let cache = scratch("check");
+    let cache = common::Scratch::new("check");
     let echo = "runtime/host/tests/guests/echo_provider.wat";
     let out = dexterc(&["plugin", "check", echo], &cache);
     let text = String::from_utf8_lossy(&out.stdout);
@@ -29,12 +22,11 @@ fn check_names_the_world_and_probes_a_provider() {
     // The second time the artifact cache answers.
     let again = dexterc(&["plugin", "check", echo], &cache);
     assert!(String::from_utf8_lossy(&again.stdout).contains("compiled from the artifact cache"));
-    let _ = std::fs::remove_dir_all(&cache);
 }
 
 #[test]
 fn check_refuses_what_is_not_a_plugin() {
-    let dir = scratch("refuse");
+    let dir = common::Scratch::new("refuse");
     let module = dir.join("core.wasm");
     std::fs::write(&module, b"\0asm\x01\0\0\0").unwrap();
     let text = dir.join("notes.wasm");
@@ -58,12 +50,11 @@ fn check_refuses_what_is_not_a_plugin() {
     assert!(listing.contains("openai-compatible        llm-provider 0.1.0"), "{listing}");
     assert!(listing.contains("grid-world               world-simulator 0.1.0"), "{listing}");
     assert!(listing.contains("error: is a core WebAssembly module"), "{listing}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn check_takes_a_shipped_plugin_by_name_and_shows_what_the_operator_narrowed() {
-    let dir = scratch("shipped");
+    let dir = common::Scratch::new("shipped");
     let operator = dir.join("plugins.json");
     std::fs::write(
         &operator,
@@ -92,13 +83,12 @@ fn check_takes_a_shipped_plugin_by_name_and_shows_what_the_operator_narrowed() {
     );
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown field `files`"));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn check_watch_takes_each_new_build_that_passes_and_keeps_the_old_one_otherwise() {
     use std::io::{BufRead, BufReader};
-    let dir = scratch("watch");
+    let dir = common::Scratch::new("watch");
     let echo = std::fs::read_to_string("runtime/host/tests/guests/echo_provider.wat").unwrap();
     let file = dir.join("echo.wat");
     std::fs::write(&file, &echo).unwrap();
@@ -140,5 +130,4 @@ fn check_watch_takes_each_new_build_that_passes_and_keeps_the_old_one_otherwise(
     assert!(kept.contains("the new one failed"), "{kept}");
     child.kill().unwrap();
     let _ = child.wait();
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,7 +4,7 @@
 //! `dexterc explain` on the recording, whole and cut short.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 use serde_json::Value;
@@ -19,15 +19,9 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-record-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn a_recording_holds_every_channel_and_explains_like_the_log() {
-    let dir = scratch("scenario-i");
+    let dir = common::Scratch::new("scenario-i");
     let (log, recording) = (dir.join("run.jsonl"), dir.join("run.mcap"));
     let out = dexterc(&[
         "run",
@@ -142,12 +136,11 @@ fn a_recording_holds_every_channel_and_explains_like_the_log() {
     std::fs::write(&cut, b"\x89MCAP0\r\nnonsense").unwrap();
     let shown = dexterc(&["explain", cut.to_str().unwrap()]);
     assert_eq!(shown.status.code(), Some(2));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn every_run_is_recorded_unless_told_not_to() {
-    let dir = scratch("default");
+    let dir = common::Scratch::new("default");
     let runs = dir.join("runs");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let run = |extra: &[&str], folder: &Path| {
@@ -196,7 +189,6 @@ fn every_run_is_recorded_unless_told_not_to() {
     let out = run(&[], &blocker.join("runs"));
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(text(&out.stderr).contains("warning: not recording this run"), "{}", text(&out.stderr));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

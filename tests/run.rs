@@ -5,7 +5,7 @@
 //! the simulator swapped mid-run; Ctrl-C; bad input.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
@@ -25,12 +25,6 @@ fn dexterc(args: &[&str]) -> Output {
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-run-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn entries(log: &Path) -> Vec<Value> {
@@ -145,8 +139,10 @@ fn reached(log: &Path, t: f64) -> bool {
         .any(|e| e["t"].as_f64().is_some_and(|x| x >= t))
 }
 
-fn run_scenario_i(name: &str, extra: &[&str]) -> (Output, Vec<Value>, Value, PathBuf) {
-    let dir = scratch(name);
+/// Scenario I run to the end: the output, the log, the metrics and the
+/// folder holding them.
+fn run_scenario_i(name: &str, extra: &[&str]) -> (Output, Vec<Value>, Value, common::Scratch) {
+    let dir = common::Scratch::new(name);
     let (log, metrics) = (dir.join("run.jsonl"), dir.join("metrics.json"));
     let mut args = vec![
         "run",
@@ -162,7 +158,7 @@ fn run_scenario_i(name: &str, extra: &[&str]) -> (Output, Vec<Value>, Value, Pat
     let out = dexterc(&args);
     let entries = entries(&log);
     let metrics: Value = serde_json::from_str(&std::fs::read_to_string(&metrics).unwrap()).unwrap();
-    (out, entries, metrics, log)
+    (out, entries, metrics, dir)
 }
 
 #[test]
@@ -241,7 +237,8 @@ fn scenario_i_runs_to_the_end_and_keeps_every_temporal_rule() {
 
 #[test]
 fn the_run_log_replays_with_explain_even_cut_short() {
-    let (out, _, _, log) = run_scenario_i("explain", &[]);
+    let (out, _, _, dir) = run_scenario_i("explain", &[]);
+    let log = dir.join("run.jsonl");
     assert!(out.status.success(), "{}", text(&out.stderr));
     let shown = dexterc(&["explain", log.to_str().unwrap()]);
     assert!(shown.status.success(), "{}", text(&shown.stderr));
@@ -292,7 +289,7 @@ fn scripted_rejections_change_what_the_fleet_does() {
     assert!(on_uav_1(&log) > 0, "the test needs manipulation_uav_1 to survey when left alone");
     // The operator keeps manipulation_uav_1 off the survey, and refuses the
     // first reported outcome.
-    let dir = scratch("script");
+    let dir = common::Scratch::new("script");
     let script = dir.join("decisions.txt");
     std::fs::write(
         &script,
@@ -322,7 +319,7 @@ fn scripted_rejections_change_what_the_fleet_does() {
 
 #[test]
 fn the_simulator_is_swapped_mid_run_and_keeps_its_world() {
-    let dir = scratch("swap");
+    let dir = common::Scratch::new("swap");
     let wasm = dir.join("grid-world.wasm");
     std::fs::write(&wasm, dexter_plugins::GRID_WORLD.wasm).unwrap();
     let log = dir.join("run.jsonl");
@@ -367,7 +364,7 @@ fn the_simulator_is_swapped_mid_run_and_keeps_its_world() {
 
 #[test]
 fn ctrl_c_ends_the_run_with_the_log_and_metrics_written() {
-    let dir = scratch("interrupt");
+    let dir = common::Scratch::new("interrupt");
     let (log, metrics) = (dir.join("run.jsonl"), dir.join("metrics.json"));
     let child = spawn_run(&[
         "run",
@@ -394,7 +391,7 @@ fn ctrl_c_ends_the_run_with_the_log_and_metrics_written() {
 
 #[test]
 fn bad_input_is_reported_without_a_run() {
-    let dir = scratch("bad");
+    let dir = common::Scratch::new("bad");
     let scenario: Value = serde_json::from_str(
         &std::fs::read_to_string(root().join("missions/scenarios/industrial_I.json")).unwrap(),
     )
@@ -443,7 +440,7 @@ fn bad_input_is_reported_without_a_run() {
 
 #[test]
 fn scenario_ii_and_the_start_of_a_long_trial() {
-    let dir = scratch("arctic");
+    let dir = common::Scratch::new("arctic");
     let metrics_path = dir.join("metrics.json");
     let read =
         || -> Value { serde_json::from_str(&std::fs::read_to_string(&metrics_path).unwrap()).unwrap() };
@@ -487,7 +484,7 @@ fn scenario_ii_and_the_start_of_a_long_trial() {
 #[test]
 fn ask_reads_decisions_from_the_terminal_and_stops_when_input_ends() {
     use std::io::Write;
-    let dir = scratch("ask");
+    let dir = common::Scratch::new("ask");
     let log = dir.join("run.jsonl");
     let mut child = spawn_run(&["run", INDUSTRIAL, "--approve", "ask", "--log", log.to_str().unwrap()]);
     // The first review (the task DAG) gets a typo, then an approval; the

@@ -18,16 +18,10 @@ fn tiny(name: &str) -> String {
     path.to_string_lossy().into_owned()
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dexterc-schedule-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn schedule_then_validate_a_tiny_instance() {
     let instance = tiny("tiny_03.json");
-    let dir = scratch("ok");
+    let dir = common::Scratch::new("ok");
     let out = dir.join("solution.json");
     let run =
         dexterc(&["schedule", &instance, "--time-limit", "5", "--seed", "3", "--out", out.to_str().unwrap()]);
@@ -77,12 +71,11 @@ fn schedule_then_validate_a_tiny_instance() {
     assert_eq!(check.status.code(), Some(0), "{}", String::from_utf8_lossy(&check.stderr));
     let wrong = dexterc(&["schedule", &instance, "--method", "simplex"]);
     assert_eq!(wrong.status.code(), Some(2));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn broken_inputs_are_clean_errors() {
-    let dir = scratch("broken");
+    let dir = common::Scratch::new("broken");
     let cases = [
         ("not_json.json", "{ this is not json".to_string(), "malformed instance"),
         (
@@ -116,5 +109,4 @@ fn broken_inputs_are_clean_errors() {
     let check = dexterc(&["validate", &tiny("tiny_00.json"), bad_solution.to_str().unwrap()]);
     assert_eq!(check.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&check.stderr).contains("malformed solution"));
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+mod common;
+
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
@@ -48,15 +50,13 @@ fn the_readme_tour_checks_clean() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     let tour = readme.split("```dx\n").nth(1).and_then(|rest| rest.split("```").next()).expect("a dx block");
-    let dir = std::env::temp_dir().join(format!("dexterc-tour-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("tour");
     std::fs::write(dir.join("tour.dx"), tour).unwrap();
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_dexterc"))
         .args(["check", "tour.dx"])
         .current_dir(&dir)
         .output()
         .unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && stderr.contains("no problems"), "{stderr}");
 }
