@@ -94,7 +94,7 @@ fn check_watch_takes_each_new_build_that_passes_and_keeps_the_old_one_otherwise(
     std::fs::write(&file, &echo).unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_dexterc"))
         .args(["plugin", "check", "--watch", file.to_str().unwrap()])
-        .env("DEXTER_CACHE_DIR", &dir)
+        .env("DEXTER_CACHE_DIR", dir.as_os_str())
         .env("NO_COLOR", "1")
         .stdout(std::process::Stdio::piped())
         .spawn()

@@ -28,7 +28,7 @@ use std::time::Duration;
 
 use dexter_runtime::schedule::greedy::best_rule;
 use dexter_runtime::schedule::local::Improver;
-use dexter_runtime::schedule::problem::{Instance, Problem};
+use dexter_runtime::schedule::problem::{Instance, InstanceError, Problem};
 use dexter_runtime::schedule::search::TABU_KICK_AFTER;
 use dexter_runtime::schedule::sequence::Sequences;
 use dexter_runtime::schedule::{Method, Options, Plan, Progress, SolutionFile, solve};
@@ -253,10 +253,10 @@ fn read_solution(path: &Path) -> Option<SolutionFile> {
 }
 
 /// An instance file's name without its extension, and its problem.
-fn read_instance(path: &Path) -> (String, Result<Problem, String>) {
+fn read_instance(path: &Path) -> (String, Result<Problem, InstanceError>) {
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let text = std::fs::read_to_string(path).expect("readable instance");
-    (name, Problem::from_json(&text).map_err(|e| e.to_string()))
+    (name, Problem::from_json(&text))
 }
 
 fn write_solution(path: &Path, file: &SolutionFile) {
@@ -305,17 +305,19 @@ fn tabu_throughput(files: &[PathBuf], timings: usize) {
         let (name, Ok(problem)) = read_instance(path) else { continue };
         let (_, partial) = best_rule(&problem);
         let Some(mut sequences) = Sequences::of_partial(&problem, &partial) else { continue };
+        // Making the sequences timed them already: count only the search's.
+        let timed_before = sequences.timings;
         let started = std::time::Instant::now();
         let better = sequences.improve(timings, TABU_KICK_AFTER, || false);
         let seconds = started.elapsed().as_secs_f64();
         total += seconds;
-        let makespan = better.map_or(sequences.makespan, |p| Plan::from_partial(&problem, &p).makespan);
+        let makespan = better.map_or(sequences.makespan, |p| p.makespan);
         println!(
             "{name:<16} {:>8} {:>9.3} {:>9.3} {:>12.0}",
             problem.subtasks.len(),
             makespan,
             seconds,
-            sequences.timings as f64 / seconds
+            (sequences.timings - timed_before) as f64 / seconds
         );
     }
     println!("total {total:.3} s");
