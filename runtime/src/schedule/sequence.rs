@@ -3,7 +3,11 @@
 //! first, timed as early as those orders allow (longest paths through them).
 //! A tabu search moves what lies on the longest path: swaps two subtasks
 //! next to each other on a robot, moves a subtask (with its same-robot
-//! group) to another robot, or turns an exclusion round; when it stalls, a
+//! group) to another robot or along its own, or turns an exclusion round. A
+//! moved subtask goes, on each robot, to the one place where the longest
+//! path through it is estimated shortest from the last timing's starts and
+//! tails (the longest paths from each subtask to the end), so that only one
+//! place per robot is timed exactly; when it stalls, a
 //! kick takes two tasks of the longest path out and puts them back where
 //! they cost least, each with its best strategy. Unlike the list
 //! scheduler, whose decode re-decides every later subtask after a change,
@@ -35,9 +39,10 @@ const RELEASED: usize = usize::MAX;
 enum Move {
     /// Swap the subtasks at `at - 1` and `at` of robot `robot`'s sequence.
     Swap { robot: usize, at: usize },
-    /// Move subtask `subtask`'s group to robot `to`, each member where its
-    /// start falls in that robot's sequence, shifted by `shift` places.
-    Reassign { subtask: usize, to: usize, shift: isize },
+    /// Move subtask `subtask`'s group to robot `to` (which may be its own):
+    /// `subtask` to index `at` of that robot's sequence without the group,
+    /// the rest where their starts fall.
+    Reassign { subtask: usize, to: usize, at: usize },
     /// Turn exclusion `pair` round.
     Flip { pair: usize },
 }
@@ -97,6 +102,10 @@ pub struct Sequences<'a> {
     successor: Vec<(usize, f64)>,
     indegree: Vec<usize>,
     queue: Vec<usize>,
+    // For estimating where a moved subtask fits (`release_and_tails`).
+    release: Vec<f64>,
+    tail: Vec<f64>,
+    tail_off_robot: Vec<f64>,
 }
 
 impl<'a> Sequences<'a> {
@@ -287,6 +296,9 @@ impl<'a> Sequences<'a> {
             successor: Vec::new(),
             indegree: Vec::new(),
             queue: Vec::new(),
+            release: Vec::new(),
+            tail: Vec::new(),
+            tail_off_robot: Vec::new(),
         };
         sequences.choose_leaders();
         sequences
@@ -495,12 +507,78 @@ impl<'a> Sequences<'a> {
         path
     }
 
+    /// From the last timing (which must be of the orders as they are): each
+    /// node's `release`, the earliest start its edges but its robot's order
+    /// allow, and its `tail`, the longest path from its start to the end of
+    /// the plan, and `tail_off_robot`, the same without its robot's order.
+    fn release_and_tails(&mut self) {
+        let problem = self.problem;
+        let n = problem.subtasks.len();
+        let nodes = n + problem.tasks.len();
+        self.release.clear();
+        self.release.resize(nodes, problem.now);
+        self.tail.clear();
+        self.tail.resize(nodes, 0.0);
+        self.tail_off_robot.clear();
+        self.tail_off_robot.resize(nodes, 0.0);
+        for &v in &self.queue {
+            for &(w, lag) in &self.targets[self.row[v]..self.row[v + 1]] {
+                self.release[w] = self.release[w].max(self.start[v] + lag);
+            }
+        }
+        for &v in self.queue.iter().rev() {
+            let off_robot = self.targets[self.row[v]..self.row[v + 1]]
+                .iter()
+                .map(|&(w, lag)| lag + self.tail[w])
+                .fold(0.0, f64::max);
+            let on_robot = match self.successor.get(v) {
+                Some(&(w, lag)) if w != NONE => lag + self.tail[w],
+                _ => 0.0,
+            };
+            self.tail_off_robot[v] = off_robot;
+            self.tail[v] = off_robot.max(on_robot);
+        }
+    }
+
+    /// The longest path through `j` were it on robot `to` between `before`
+    /// and `after` (`None`: first after the fixed work, or last), by the
+    /// last timing's starts and tails: an estimate, the rest of the plan
+    /// left as it is.
+    fn estimate(&self, j: usize, to: usize, before: Option<usize>, after: Option<usize>) -> f64 {
+        let problem = self.problem;
+        let duration = |k: usize| problem.subtasks[k].duration;
+        // After fixed work the robot also leaves no earlier than now.
+        let leaves = before.map_or(problem.now, |u| (self.start[u] + duration(u)).max(problem.now));
+        let head = leaves + problem.travel_time(to, before, j);
+        let through = after.map_or(0.0, |w| duration(j) + problem.travel_time(to, Some(j), w) + self.tail[w]);
+        head.max(self.release[j]) + through.max(self.tail_off_robot[j])
+    }
+
+    /// Where in robot `to`'s sequence without `j`'s group `j` is estimated
+    /// to lengthen the plan least (`estimate`), but for the places within
+    /// one of `near` (where it is, when on `to`: a swap reaches those);
+    /// `None` when no place is left.
+    fn best_place(&self, j: usize, to: usize, near: Option<usize>) -> Option<usize> {
+        let group = &self.problem.groups[self.problem.subtasks[j].group];
+        let sequence: Vec<usize> =
+            self.sequences[to].iter().copied().filter(|k| !group.contains(k)).collect();
+        (self.fixed_len[to]..=sequence.len())
+            .filter(|&at| near.is_none_or(|s| s.abs_diff(at) > 1))
+            .map(|at| {
+                let before = at.checked_sub(1).map(|b| sequence[b]);
+                (self.estimate(j, to, before, sequence.get(at).copied()), at)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, at)| at)
+    }
+
     /// The moves worth trying from the current orders: those of the
     /// subtasks on a longest path.
-    fn moves(&self, out: &mut Vec<Move>) {
+    fn moves(&mut self, out: &mut Vec<Move>) {
         let problem = self.problem;
         let n = problem.subtasks.len();
         out.clear();
+        self.release_and_tails();
         let position = |r: usize, j: usize| self.sequences[r].iter().position(|&k| k == j);
         for j in self.critical_path() {
             if !self.fixed_start[j].is_nan() {
@@ -515,12 +593,19 @@ impl<'a> Sequences<'a> {
                 out.push(Move::Swap { robot: r, at: at + 1 });
             }
             let group = &problem.groups[problem.subtasks[j].group];
-            let movable = group.iter().all(|&k| self.fixed_start[k].is_nan());
+            if group.iter().any(|&k| !self.fixed_start[k].is_nan()) {
+                continue;
+            }
+            // To the place on each robot where it is estimated to lengthen
+            // the plan least; on its own robot only if alone in its group (a
+            // group's other members would follow it only by their starts).
             for &to in &problem.subtasks[j].capable {
-                if to != r && movable {
-                    for shift in -1..=1 {
-                        out.push(Move::Reassign { subtask: j, to, shift });
-                    }
+                let near = (to == r).then_some(at);
+                if to == r && group.len() > 1 {
+                    continue;
+                }
+                if let Some(place) = self.best_place(j, to, near) {
+                    out.push(Move::Reassign { subtask: j, to, at: place });
                 }
             }
             let cause = self.cause[j];
@@ -543,7 +628,7 @@ impl<'a> Sequences<'a> {
         match *change {
             Move::Swap { robot, at } => self.sequences[robot].swap(at - 1, at),
             Move::Flip { pair } => self.first_goes_first[pair] = !self.first_goes_first[pair],
-            Move::Reassign { subtask, to, shift } => {
+            Move::Reassign { subtask, to, at } => {
                 let problem = self.problem;
                 let group = &problem.groups[problem.subtasks[subtask].group];
                 for r in 0..self.sequences.len() {
@@ -556,11 +641,12 @@ impl<'a> Sequences<'a> {
                         sequence.retain(|&x| x != k);
                     }
                 }
-                for &k in group {
+                let at = at.clamp(self.fixed_len[to], self.sequences[to].len());
+                self.sequences[to].insert(at, subtask);
+                for &k in group.iter().filter(|&&k| k != subtask) {
                     let sequence = &self.sequences[to];
                     let by_start = sequence.partition_point(|&x| self.anchor[x] <= self.anchor[k]);
-                    let at = by_start.saturating_add_signed(shift).clamp(self.fixed_len[to], sequence.len());
-                    self.sequences[to].insert(at, k);
+                    self.sequences[to].insert(by_start.max(self.fixed_len[to]), k);
                 }
             }
         }
@@ -635,6 +721,9 @@ impl<'a> Sequences<'a> {
         kick_after: usize,
         out_of_time: impl Fn() -> bool,
     ) -> Option<Partial> {
+        // A search that stopped on a move it could not take left the last
+        // move it tried timed: the moves and scores start from these orders.
+        self.time()?;
         let start_makespan = self.makespan;
         let mut best: Option<(f64, Partial)> = None;
         let mut best_score = self.score;
@@ -672,7 +761,7 @@ impl<'a> Sequences<'a> {
             let reverse = match change {
                 Move::Reassign { subtask, .. } => {
                     let from = robot_holding(&self.sequences, subtask).unwrap_or(NONE);
-                    Move::Reassign { subtask, to: from, shift: 0 }
+                    Move::Reassign { subtask, to: from, at: 0 }
                 }
                 other => other,
             };
@@ -709,5 +798,56 @@ impl<'a> Sequences<'a> {
             *best = Some((self.makespan, self.partial()));
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schedule::greedy::best_rule;
+
+    fn instance(name: &str) -> Problem {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/sched/instances");
+        let text =
+            std::fs::read_to_string(dir.join(format!("{name}.json"))).expect("the benchmark instances");
+        Problem::from_json(&text).expect("a valid instance")
+    }
+
+    /// The backward pass agrees with the forward one: no path through a
+    /// subtask is longer than the plan, the longest path's subtasks lie on
+    /// one as long as the plan, and the estimate of a subtask where it is
+    /// is the longest path through it.
+    fn assert_tails_agree(orders: &mut Sequences) {
+        orders.time().expect("the orders time");
+        orders.release_and_tails();
+        let makespan = orders.makespan;
+        let critical = orders.critical_path();
+        assert!(!critical.is_empty());
+        for (r, sequence) in orders.sequences.iter().enumerate() {
+            for (at, &j) in sequence.iter().enumerate().skip(orders.fixed_len[r]) {
+                let through = orders.start[j] + orders.tail[j];
+                assert!(through <= makespan + 1e-6, "{through} > {makespan}");
+                assert!(orders.start[j] >= orders.release[j] - 1e-9);
+                if critical.contains(&j) {
+                    assert!((through - makespan).abs() < 1e-6, "{through} on the longest path of {makespan}");
+                }
+                let before = at.checked_sub(1).map(|b| sequence[b]);
+                let estimate = orders.estimate(j, r, before, sequence.get(at + 1).copied());
+                assert!((estimate - through).abs() < 1e-6, "estimate {estimate}, path {through}");
+            }
+        }
+    }
+
+    #[test]
+    fn tails_match_the_timing_before_and_after_a_search() {
+        for name in ["medium_02", "large_01", "ind_large_T30"] {
+            let problem = instance(name);
+            let (_, partial) = best_rule(&problem);
+            let mut orders = Sequences::of_partial(&problem, &partial).expect("a decode's orders time");
+            assert_tails_agree(&mut orders);
+            orders.improve(3000, 20, || false);
+            assert!(orders.kicks > 0, "{name}: the search kicked");
+            assert_tails_agree(&mut orders);
+        }
     }
 }
