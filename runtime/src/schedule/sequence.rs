@@ -805,6 +805,7 @@ impl<'a> Sequences<'a> {
 mod tests {
     use super::*;
     use crate::schedule::greedy::best_rule;
+    use crate::schedule::problem::Fixed;
 
     fn instance(name: &str) -> Problem {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/sched/instances");
@@ -838,12 +839,27 @@ mod tests {
         }
     }
 
+    /// `problem` a third of the way through its priority rules' plan: what
+    /// started by then is fixed.
+    fn replanned(problem: Problem) -> Problem {
+        let (_, plan) = best_rule(&problem);
+        let now = plan.makespan / 3.0;
+        let fixed = (0..problem.subtasks.len())
+            .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
+            .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
+            .collect();
+        problem.with_fixed(fixed, now).expect("a plan's own start is a valid re-plan")
+    }
+
     #[test]
     fn tails_match_the_timing_before_and_after_a_search() {
-        for name in ["medium_02", "large_01", "ind_large_T30"] {
-            let problem = instance(name);
-            let (_, partial) = best_rule(&problem);
-            let mut orders = Sequences::of_partial(&problem, &partial).expect("a decode's orders time");
+        let mut problems: Vec<Problem> =
+            ["medium_02", "large_01", "ind_large_T30"].into_iter().map(instance).collect();
+        problems.push(replanned(instance("medium_04")));
+        for problem in &problems {
+            let name = &problem.name;
+            let (_, partial) = best_rule(problem);
+            let mut orders = Sequences::of_partial(problem, &partial).expect("a decode's orders time");
             assert_tails_agree(&mut orders);
             orders.improve(3000, 20, || false);
             assert!(orders.kicks > 0, "{name}: the search kicked");
