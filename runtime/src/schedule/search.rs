@@ -115,9 +115,12 @@ impl Outcome {
 const EPS: f64 = 1e-7;
 
 /// The tabu search's timings per round, as a share of the round's decodes
-/// (split among the searches), and the steps it goes without a better plan
-/// before a kick (12 or 25 about the same on the benchmark, 100 0.3% longer).
-const TABU_SHARE: f64 = 0.5;
+/// (split among the searches): twice as many since its moves go to estimated
+/// places (the same with 10 s on the benchmark, 0.6% shorter with half the
+/// processor; half as many before), and the steps it goes without a better
+/// plan before a kick (12 or 25 about the same on the benchmark, 100 0.3%
+/// longer).
+const TABU_SHARE: f64 = 2.0;
 pub const TABU_KICK_AFTER: usize = 50;
 /// The tabu search's timings on a re-plan's carried-over orders.
 const WARM_TABU: usize = 16_000;
