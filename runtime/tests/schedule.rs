@@ -467,19 +467,7 @@ fn fixed_subtasks_stay_and_a_warm_replan_is_no_worse() {
     let (first, _) = solved(&problem, 5.0);
     // At half the makespan, what has started stays where it is.
     let now = first.plan.makespan / 2.0;
-    let fixed: Vec<Fixed> = first
-        .plan
-        .robots
-        .iter()
-        .enumerate()
-        .flat_map(|(r, list)| {
-            list.iter().filter(|(_, s)| *s <= now).map(move |&(j, start)| Fixed {
-                subtask: j,
-                robot: r,
-                start,
-            })
-        })
-        .collect();
+    let fixed = first.plan.started_by(now);
     assert!(!fixed.is_empty());
     let replan = problem.clone().with_fixed(fixed.clone(), now).unwrap();
     let warm = Options { warm_start: Some((problem.clone(), first.plan.clone())), ..options(2.0) };
@@ -670,10 +658,7 @@ fn mutated(problem: &Problem, genome: &Genome, rng: &mut Rng) -> Genome {
 fn replanned_at(problem: &Problem, fraction: f64) -> Problem {
     let (_, plan) = best_rule(problem);
     let now = plan.makespan * fraction;
-    let fixed = (0..problem.subtasks.len())
-        .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
-        .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
-        .collect();
+    let fixed = Plan::from_partial(problem, &plan).started_by(now);
     problem.clone().with_fixed(fixed, now).unwrap()
 }
 

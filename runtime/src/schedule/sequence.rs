@@ -560,16 +560,20 @@ impl<'a> Sequences<'a> {
     /// `None` when no place is left.
     fn best_place(&self, j: usize, to: usize, near: Option<usize>) -> Option<usize> {
         let group = &self.problem.groups[self.problem.subtasks[j].group];
-        let sequence: Vec<usize> =
-            self.sequences[to].iter().copied().filter(|k| !group.contains(k)).collect();
-        (self.fixed_len[to]..=sequence.len())
-            .filter(|&at| near.is_none_or(|s| s.abs_diff(at) > 1))
-            .map(|at| {
-                let before = at.checked_sub(1).map(|b| sequence[b]);
-                (self.estimate(j, to, before, sequence.get(at).copied()), at)
-            })
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, at)| at)
+        let mut rest = self.sequences[to].iter().copied().filter(|k| !group.contains(k)).peekable();
+        let mut before = None;
+        let mut best: Option<(f64, usize)> = None;
+        for at in 0.. {
+            if at >= self.fixed_len[to] && near.is_none_or(|s| s.abs_diff(at) > 1) {
+                let estimate = self.estimate(j, to, before, rest.peek().copied());
+                if best.is_none_or(|(e, _)| estimate < e) {
+                    best = Some((estimate, at));
+                }
+            }
+            let Some(next) = rest.next() else { break };
+            before = Some(next);
+        }
+        best.map(|(_, at)| at)
     }
 
     /// The moves worth trying from the current orders: those of the
@@ -600,11 +604,10 @@ impl<'a> Sequences<'a> {
             // the plan least; on its own robot only if alone in its group (a
             // group's other members would follow it only by their starts).
             for &to in &problem.subtasks[j].capable {
-                let near = (to == r).then_some(at);
                 if to == r && group.len() > 1 {
                     continue;
                 }
-                if let Some(place) = self.best_place(j, to, near) {
+                if let Some(place) = self.best_place(j, to, (to == r).then_some(at)) {
                     out.push(Move::Reassign { subtask: j, to, at: place });
                 }
             }
@@ -805,7 +808,6 @@ impl<'a> Sequences<'a> {
 mod tests {
     use super::*;
     use crate::schedule::greedy::best_rule;
-    use crate::schedule::problem::Fixed;
 
     fn instance(name: &str) -> Problem {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/bench/sched/instances");
@@ -842,12 +844,9 @@ mod tests {
     /// `problem` a third of the way through its priority rules' plan: what
     /// started by then is fixed.
     fn replanned(problem: Problem) -> Problem {
-        let (_, plan) = best_rule(&problem);
-        let now = plan.makespan / 3.0;
-        let fixed = (0..problem.subtasks.len())
-            .filter(|&j| plan.is_placed(j) && plan.start[j] <= now)
-            .map(|j| Fixed { subtask: j, robot: plan.robot_of[j], start: plan.start[j] })
-            .collect();
+        let (_, partial) = best_rule(&problem);
+        let now = partial.makespan / 3.0;
+        let fixed = Plan::from_partial(&problem, &partial).started_by(now);
         problem.with_fixed(fixed, now).expect("a plan's own start is a valid re-plan")
     }
 

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::partial::{NONE, Partial};
-use super::problem::Problem;
+use super::problem::{Fixed, Problem};
 
 /// A complete schedule in the solver's indices.
 #[derive(Clone, Debug, PartialEq)]
@@ -54,6 +54,21 @@ impl Plan {
             }
         }
         Ok(Plan { strategies: file.strategies.clone(), robots, makespan })
+    }
+
+    /// What this plan has under way or done at `now` (started by then): what
+    /// a re-plan at `now` keeps fixed.
+    pub fn started_by(&self, now: f64) -> Vec<Fixed> {
+        let robots = self.robots.iter().enumerate();
+        robots
+            .flat_map(|(robot, list)| {
+                list.iter().filter(|&&(_, start)| start <= now).map(move |&(subtask, start)| Fixed {
+                    subtask,
+                    robot,
+                    start,
+                })
+            })
+            .collect()
     }
 
     /// This plan, a schedule of `previous`, in `problem`'s indices (matched
